@@ -9,7 +9,7 @@ from .controllers import VSOFC, PIDAntiWindup
 from .disturbance import Disturbance
 from .engine import BatchResult, Sample, simulate, simulate_batch
 from .errors import (CampaignError, ControllerError, DivergenceError, FlexslewError, ModelError,
-                     ScenarioError, ShaperError, SimulationError)
+                     OutputError, ScenarioError, ShaperError, SimulationError)
 from .metrics import METRIC_KEYS
 from .model import FlexibleSpacecraft
 from .reference import ReferenceModel
@@ -29,6 +29,6 @@ __all__ = [
     "Shaper", "SHAPERS", "zv", "zvd", "zvdd", "zvdn", "mzv", "ei", "ei2", "ei3", "parse",
     "paper_shaper", "sensitivity", "insensitivity", "design_robust", "design_robust_modes",
     "FlexslewError", "ModelError", "ShaperError", "ControllerError", "SimulationError",
-    "DivergenceError", "ScenarioError", "CampaignError",
+    "DivergenceError", "ScenarioError", "CampaignError", "OutputError",
     "__version__",
 ]

@@ -11,10 +11,12 @@ from .errors import FlexslewError
 def as_float(name: str, value, *, error=FlexslewError, positive=False, nonnegative=False,
              hint: str = "") -> float:
     """Return ``value`` as a finite float, or raise ``error`` naming ``name``."""
+    if isinstance(value, (bool, np.bool_)):
+        raise error(f"{name} = {value!r}: must be a real number, not a boolean{_hint(hint)}")
     try:
         x = float(value)
-    except (TypeError, ValueError):
-        raise error(f"{name} = {value!r}: must be a real number{_hint(hint)}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise error(f"{name} = {_short(value)}: must be a real number{_hint(hint)}") from None
     if not np.isfinite(x):
         raise error(f"{name} = {x}: must be finite{_hint(hint)}")
     if positive and not x > 0:
@@ -22,6 +24,32 @@ def as_float(name: str, value, *, error=FlexslewError, positive=False, nonnegati
     if nonnegative and not x >= 0:
         raise error(f"{name} = {x}: must be >= 0{_hint(hint)}")
     return x
+
+
+def as_bool(name: str, value, *, error=FlexslewError, hint: str = "") -> bool:
+    """Return ``value`` if it is a boolean (``True``/``False``, NumPy's too), else raise.
+
+    Strings such as ``"false"`` and numbers such as ``0`` are refused, never read as truthy.
+    """
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    raise error(f"{name} = {_short(value)}: must be true or false (a boolean){_hint(hint)}")
+
+
+def as_int(name: str, value, *, error=FlexslewError, lo: int | None = None,
+           hi: int | None = None, hint: str = "") -> int:
+    """Return ``value`` as an int in ``[lo, hi]`` (booleans and non-integral floats refused)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        if isinstance(value, (float, np.floating)) and np.isfinite(value) and value == int(value):
+            value = int(value)
+        else:
+            raise error(f"{name} = {_short(value)}: must be an integer{_hint(hint)}")
+    v = int(value)
+    if lo is not None and v < lo:
+        raise error(f"{name} = {_short(v)}: must be >= {lo}{_hint(hint)}")
+    if hi is not None and v > hi:
+        raise error(f"{name} = {_short(v)}: must be <= {hi}{_hint(hint)}")
+    return v
 
 
 def as_vector(name: str, value, *, error=FlexslewError, length: int | None = None,
@@ -62,6 +90,17 @@ def as_matrix(name: str, value, n: int, *, error=FlexslewError, symmetric=False,
                         f"{_hint(hint)}")
         arr = 0.5 * (arr + arr.T)
     return arr
+
+
+def _short(value, limit: int = 60) -> str:
+    """``repr(value)`` cut to ``limit`` characters (a 5000-digit seed stays readable)."""
+    try:
+        r = repr(value)
+    except Exception:  # a repr that fails (a 5000-digit int) must not hide the real error
+        if isinstance(value, int):
+            return f"<an integer of {len(format(value, 'x')) * 1.204:.0f} digits>"
+        r = f"<{type(value).__name__}>"
+    return r if len(r) <= limit else r[:limit - 3] + "..."
 
 
 def _hint(hint: str) -> str:

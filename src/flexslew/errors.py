@@ -17,6 +17,7 @@ __all__ = [
     "DivergenceError",
     "ScenarioError",
     "CampaignError",
+    "OutputError",
 ]
 
 
@@ -50,3 +51,8 @@ class ScenarioError(FlexslewError):
 
 class CampaignError(FlexslewError):
     """A campaign definition that cannot run: unknown parameter, bad bounds, invalid draws."""
+
+
+class OutputError(FlexslewError):
+    """An output directory or file that cannot be written safely: read-only, full, a symlink, a
+    file where a directory is needed, or in use by another job."""
