@@ -1,7 +1,8 @@
 """Print the tables of docs/model.md (run from anywhere: ``python docs/make_model_tables.py``).
 
 Every number in docs/model.md comes from this script; tests/test_model.py checks that the doc
-quotes its current output verbatim. The exact hub-beam and tip-mass cantilever frequencies come
+quotes its current output: the same text, and every number equal to one unit in the last digit
+shown (rounding-level relative errors print as "< 1e-12"). The exact hub-beam and tip-mass cantilever frequencies come
 from the independent solvers in tests/test_appendage.py.
 """
 
@@ -19,6 +20,15 @@ from test_appendage import exact_unconstrained, tip_mass_cantilever_roots  # noq
 
 from flexslew.appendage import Appendage, from_appendages, paper_appendage  # noqa: E402
 from flexslew.model import PAPER_FREQUENCIES, FlexibleSpacecraft  # noqa: E402
+
+
+#: Relative errors below this are rounding: their digits differ between machines and library
+#: versions, so the table states the floor instead of printing them.
+REL_FLOOR = 1e-12
+
+
+def _rel(x: float) -> str:
+    return f"{x:.1e}" if abs(x) >= REL_FLOOR else f"< {REL_FLOOR:.0e}"
 
 
 def table(header, rows):
@@ -69,11 +79,12 @@ def main():
         for basis in ("cantilever", "polynomial"):
             for n in (2, 4, 8, 16, 32):
                 w = from_appendages(jh, a, n_functions=n, basis=basis).unconstrained_modes()[0]
-                cells = [f"{w[k]:.7f} ({w[k] / exact[k] - 1:.1e})" if k < w.size else "—"
+                cells = [f"{w[k]:.7f} ({_rel(w[k] / exact[k] - 1)})" if k < w.size else "—"
                          for k in range(4)]
                 rows.append([basis, str(n)] + cells)
         rows.append(["exact", "—"] + [f"{x:.7f}" for x in exact])
-        blocks.append(f"Unconstrained ω (rad/s), {label}; in brackets ω/ω_exact − 1:\n\n"
+        blocks.append(f"Unconstrained ω (rad/s), {label}; in brackets ω/ω_exact − 1 "
+                      f"(below {REL_FLOOR:.0e}, the rounding floor, as < {REL_FLOOR:.0e}):\n\n"
                       + table(["basis", "n_functions", "ω₁", "ω₂", "ω₃", "ω₄"], rows))
 
     # omega_2 / omega_1 of a uniform cantilever with a tip mass

@@ -44,8 +44,9 @@ def test_blocks_carry_the_eigenvalues_of_A(name):
     z = modal_zoh(plant, dt)
     A, _, _, _ = plant.state_space()
     lam = np.linalg.eigvals(A)
-    expected = np.sort_complex(np.exp(lam * dt))
-    got = np.sort_complex(np.concatenate([np.linalg.eigvals(b.reshape(2, 2)) for b in z.Phi]))
+    expected = np.exp(lam * dt)
+    got = np.concatenate([np.linalg.eigvals(b.reshape(2, 2)) for b in z.Phi])
+    got, expected = matched(got, expected)
     np.testing.assert_allclose(got, expected, rtol=0, atol=1e-7)   # rigid pair: defective, ~sqrt(eps)
     # elastic blocks are exp of [[alpha, beta], [-beta, alpha]] dt: compare the logs directly
     el = lam[np.abs(lam) > 1e-6]
@@ -54,7 +55,25 @@ def test_blocks_carry_the_eigenvalues_of_A(name):
     for b in z.Phi[1:]:
         ev = np.linalg.eigvals(b.reshape(2, 2))
         blk.append(np.log(ev[np.argmax(ev.imag)]) / dt)
-    np.testing.assert_allclose(np.sort_complex(np.array(blk)), el, rtol=1e-10)
+    got, el = matched(np.array(blk), el)
+    np.testing.assert_allclose(got, el, rtol=1e-10)
+
+
+def matched(a, b):
+    """``a`` and ``b`` reordered so that ``a[i]`` is paired with ``b[i]`` at least total distance
+    (an assignment, not a sort: a sort's order flips on real parts of +-1e-15)."""
+    from scipy.optimize import linear_sum_assignment
+    a, b = np.asarray(a), np.asarray(b)
+    assert a.shape == b.shape
+    i, j = linear_sum_assignment(np.abs(a[:, None] - b[None, :]))
+    return a[i], b[j]
+
+
+def test_matched_pairs_a_set_not_an_order():
+    a = np.array([1e-15 + 2j, -1e-15 + 9j, 3.0])
+    b = np.array([3.0, -2e-15 + 9j, 2e-15 + 2j])
+    x, y = matched(a, b)
+    np.testing.assert_allclose(x, y, atol=1e-14)
 
 
 @pytest.mark.parametrize("name", PLANTS)

@@ -324,14 +324,26 @@ def test_errors_are_value_errors():
 
 # --- docs ----------------------------------------------------------------------------------
 def test_docs_tables_are_current():
-    # Truth: docs/model.md quotes the output of docs/make_model_tables.py verbatim.
+    # Truth: docs/model.md quotes the output of docs/make_model_tables.py: the same text, every
+    # number to one unit in the last digit shown (tests/doctables.py).
+    from doctables import assert_quoted
     out = subprocess.run([sys.executable, str(ROOT / "docs" / "make_model_tables.py")],
                          capture_output=True, text=True, check=True, cwd=ROOT).stdout
     doc = (ROOT / "docs" / "model.md").read_text()
-    blocks = [b.strip() for b in out.split("\n\n") if b.strip()]
-    assert blocks
-    for block in blocks:
-        assert block in doc, f"docs/model.md is stale; rerun docs/make_model_tables.py:\n{block}"
+    assert out.strip()
+    assert_quoted(out, doc, "docs/model.md", "docs/make_model_tables.py")
+
+
+def test_docs_table_check_catches_a_stale_figure():
+    # The comparison must fail on a figure off by more than one unit in its last digit, and
+    # pass on one that only rounds differently.
+    from doctables import assert_quoted
+    page = "| a | b |\n|---|---|\n| 1.2345 | 2.0e-03 |"
+    assert_quoted("| a | b |\n|---|---|\n| 1.2346 | 2.1e-03 |", page, "p", "s")
+    with pytest.raises(AssertionError, match="stale"):
+        assert_quoted("| a | b |\n|---|---|\n| 1.2348 | 2.0e-03 |", page, "p", "s")
+    with pytest.raises(AssertionError, match="stale"):
+        assert_quoted("| a | c |\n|---|---|\n| 1.2345 | 2.0e-03 |", page, "p", "s")
 
 
 def test_docstring_examples_run():
