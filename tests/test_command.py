@@ -6,6 +6,8 @@ Each test names the independent truth it checks. No engine run is needed.
 from __future__ import annotations
 
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -289,6 +291,8 @@ def test_shaped_step_equals_shaper_step(shaper, dt):
     np.testing.assert_array_equal(_s(s, tr)[0], shaper.step(tr, target))
     assert not r.any() and not a.any()
     assert s.end_time == shaper.duration and s.needs_reference
+    moved = shaped(Step(target, start=-0.25), shaper)
+    np.testing.assert_array_equal(_s(moved, tr)[0], -0.25 + shaper.step(tr, target + 0.25))
 
 
 @pytest.mark.parametrize("cmd", [BangBang(0.5, 0.01), SCurve(-0.5, 0.02, 0.003, 0.001),
@@ -498,7 +502,7 @@ def test_csv_not_utf8_and_missing(tmp_path):
         Profile.from_csv(tmp_path / "nope.csv")
 
 
-# ------------------------------------------------------------------------------ grid, torque, errors
+# ------------------------------------------------------------------------------ grid, torque
 @pytest.mark.parametrize("cmd", ALL, ids=repr)
 def test_on_grid_is_sample_at_k_dt(cmd):
     th, r, a = cmd.on_grid(500, cmd.end_time / 400)
@@ -550,3 +554,26 @@ def test_torque_check():
 def test_parameter_errors(make, msg):
     with pytest.raises(SimulationError, match=msg):
         make()
+
+
+def test_docs_example_runs():
+    # the page's example runs as written, and its stated 112.1 s is the closed form
+    page = Path(__file__).resolve().parents[1] / "docs" / "manoeuvres.md"
+    code = re.search(r"```python\n(.*?)```", page.read_text(encoding="utf-8"), re.S).group(1)
+    ns: dict = {}
+    exec(code, ns)  # noqa: S102 - our own documentation
+    assert ns["bb"].end_time == pytest.approx(112.1, abs=0.05)
+    assert ns["theta"].shape == (20001,) and ns["cmd"].end_time > ns["sc"].end_time
+
+
+def test_shaped_long_profile_peaks_bounded():
+    # many knots x impulses: the numerical peak search stays bounded and still finds the peak
+    # (a fine versine: peaks within the shaped closed-form bounds, never above the unshaped)
+    t = np.linspace(0, 100, 5001)
+    v = Versine(0.5, 100.0)
+    p = Profile(t, *_s(v, t)[:2])
+    s = shaped(p, zvd(0.9, 0.005) * zv(2.6, 0.005))
+    assert len(s.breakpoints) > 20000
+    assert s.peak_rate <= v.peak_rate * (1 + 1e-6)
+    _, r, _ = _s(s, np.linspace(0, s.end_time, 100001))
+    assert s.peak_rate >= np.max(np.abs(r)) * (1 - 1e-12)

@@ -137,8 +137,9 @@ def _pos(name, value, unit, *, allow_inf=False):
 
 def _numeric_peaks(cmd: Command) -> tuple[float, float]:
     """max |rate|, max |accel| over [0, end_time]: dense sample of every piece (64 points per
-    piece or per feature time, the left limit at each piece's end included), the three best
-    samples of each polished by a bounded scalar search (``xatol`` 1e-9 of the piece)."""
+    piece or per feature time, fewer -- down to 4 -- beyond 3000 pieces, the left limit at each
+    piece's end included), the three best samples of each polished by a bounded scalar search
+    (``xatol`` 1e-9 of the bracket)."""
     from scipy.optimize import minimize_scalar
 
     end = float(cmd.end_time)
@@ -149,10 +150,10 @@ def _numeric_peaks(cmd: Command) -> tuple[float, float]:
     if b.size < 2 or end == 0.0:
         _, r, a = cmd.sample(np.array([0.0]))
         return float(abs(r[0])), float(abs(a[0]))
-    grids = []
+    grids, feat = [], cmd._feature_time
+    per = int(np.clip(200_000 // (b.size - 1), 4, 64))   # points per piece (or per feature)
     for lo, hi in zip(b[:-1], b[1:]):
-        n = 64 * max(1, min(3000, math.ceil((hi - lo) / cmd._feature_time)
-                            if math.isfinite(cmd._feature_time) else 1))
+        n = per * max(1, min(3000, math.ceil((hi - lo) / feat) if math.isfinite(feat) else 1))
         g = np.linspace(lo, hi, n + 1)[:-1]
         grids.append(np.append(g, hi - 1e-9 * (hi - lo)))
     tt = np.concatenate(grids + [b[-1:]])
@@ -701,8 +702,8 @@ def _check_samples(t, theta, rate, accel, *, error, where, jump_factor, jump_ato
         raise error(f"{where('t', i)} = {t[i]}: {what} the previous time {t[i - 1]}; times must "
                     "increase strictly (sort the samples, drop duplicates)")
     if out["accel"] is not None and out["rate"] is None:
-        raise error(f"{where('accel')}: given without rate; the Hermite interpolant needs the rate too "
-                    "(give both, or neither and let the spline derive them)")
+        raise error(f"{where('accel')}: given without rate; the Hermite interpolant needs the "
+                    "rate too (give both, or neither and let the spline derive them)")
     if out["rate"] is not None and math.isfinite(jump_factor):
         th, r = out["theta"], out["rate"]
         inc = np.abs(np.diff(th))
