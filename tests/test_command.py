@@ -38,7 +38,8 @@ def _smooth_accel(cmd):
             or (isinstance(cmd, SCurve) and math.isfinite(cmd.max_jerk)))
 
 SCANS = [SineScan(0.1, 0.05, cycles=3), SineScan(-0.08, 0.3, center=0.1, duration=100.0, ramp=30.0),
-         RasterScan(0.1, 0.01, 20.0, passes=4), RasterScan(0.05, 0.02, 5.0, center=-0.1, passes=3)]
+         RasterScan(0.1, 0.01, 20.0, passes=4), RasterScan(0.05, 0.02, 5.0, center=-0.1, passes=3),
+         RasterScan(0.05, 0.01, 20.0, passes=3)]   # first sweep of zero length
 ALL = REST + SCANS
 
 
@@ -174,7 +175,8 @@ def test_timed_closed_forms():
 
 @pytest.mark.parametrize("cmd", REST, ids=repr)
 def test_negative_angle_mirrors(cmd):
-    # mirror: the slew by -A from s equals 2 s - (the slew by +A from s)... written as s - x
+    # mirror: (theta - start) of the slew by -A is minus that of the slew by +A; rate and
+    # accel change sign exactly
     kw = {k: getattr(cmd, k) for k in cmd.__dataclass_fields__}
     kw["angle"] = -kw["angle"]
     neg = type(cmd)(**kw)

@@ -624,19 +624,17 @@ class RasterScan(Command):
 
     def sample(self, t):
         tt = _times(t)
-        theta = np.full_like(tt, self.center)
-        rate, accel = np.zeros_like(tt), np.zeros_like(tt)
-        for t0, D, r0, r1, th0 in self._pieces:
-            m = (tt >= t0) & (tt < t0 + D)
-            if not m.any():
-                continue
-            tau = tt[m] - t0
-            s = tau / D
-            cs, c1, _ = _c(s)
-            big = s * s / 2 + (np.cos(2 * math.pi * s) - 1) / (4 * math.pi ** 2)
-            theta[m] = th0 + r0 * tau + (r1 - r0) * D * big
-            rate[m] = r0 + (r1 - r0) * cs
-            accel[m] = (r1 - r0) / D * c1
+        p = np.array(self._pieces)                     # columns t0, D, r0, r1, theta0
+        k = np.clip(np.searchsorted(p[:, 0], tt, side="right") - 1, 0, len(p) - 1)
+        t0, D, r0, r1, th0 = (p[k, c] for c in range(5))
+        inside = (tt >= 0.0) & (tt < self.end_time)
+        tau = np.where(inside, tt - t0, 0.0)
+        s = tau / D
+        cs, c1, _ = _c(s)
+        big = s * s / 2 + (np.cos(2 * math.pi * s) - 1) / (4 * math.pi ** 2)
+        theta = np.where(inside, th0 + r0 * tau + (r1 - r0) * D * big, self.center)
+        rate = np.where(inside, r0 + (r1 - r0) * cs, 0.0)
+        accel = np.where(inside, (r1 - r0) / D * c1, 0.0)
         return theta, rate, accel
 
     @property
