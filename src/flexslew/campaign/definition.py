@@ -10,10 +10,11 @@ from pathlib import Path
 
 import numpy as np
 
+from .._validate import _short, as_int
 from ..errors import CampaignError
 from .dispersion import (Dispersion, check_draws, default_dispersions, draw_values,
                          parse_dispersions, sample_seeds)
-from .requirements import parse_requirements
+from .requirements import Requirement, parse_requirements
 
 __all__ = ["Campaign", "CAMPAIGN_KEYS", "DEFAULT_SAMPLES", "DEFAULT_CHUNK_SIZE", "describe_run"]
 
@@ -23,10 +24,38 @@ DEFAULT_SAMPLES = 1000
 DEFAULT_CHUNK_SIZE = 32
 
 
-def _int(name, v, lo):
-    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
-        raise CampaignError(f"campaign {name} = {v!r}: must be an integer >= {lo}")
-    return int(v)
+#: Limits of the campaign's integers (checked where they enter: table, command line, manifest).
+MAX_SAMPLES = 10 ** 10
+MAX_CHUNK_SIZE = 100_000
+MAX_SEED = 2 ** 63 - 1
+_HINTS = {"seed": "the campaign seed is an integer in [0, 2^63)",
+          "samples": f"give a sample count in 1..{MAX_SAMPLES:,}",
+          "chunk_size": f"give samples per chunk in 1..{MAX_CHUNK_SIZE:,} (a chunk is one "
+                        f"batch call held in a worker's memory)"}
+_LIMITS = {"seed": (0, MAX_SEED), "samples": (1, MAX_SAMPLES), "chunk_size": (1, MAX_CHUNK_SIZE)}
+
+
+def _int(name, v, lo=None):
+    lo, hi = _LIMITS[name]
+    if isinstance(v, (float, np.floating)) and not isinstance(v, bool):
+        raise CampaignError(f"campaign {name} = {_short(v)}: must be an integer, not a float; "
+                            f"{_HINTS[name]}")
+    return as_int(f"campaign {name}", v, error=CampaignError, lo=lo, hi=hi, hint=_HINTS[name])
+
+
+def check_count(option: str, text, lo: int, hi: int, hint: str = "") -> int:
+    """A command-line integer (given as text) in ``[lo, hi]``, or a CampaignError naming it."""
+    if isinstance(text, int) and not isinstance(text, bool):
+        return as_int(option, text, error=CampaignError, lo=lo, hi=hi, hint=hint)
+    t = str(text).strip().replace("_", "")
+    if not t.isdigit():
+        raise CampaignError(f"{option} = {_short(str(text))}: must be a whole number written "
+                            f"with digits (no sign, point or exponent), in {lo}..{hi:,}"
+                            + (f"; {hint}" if hint else ""))
+    if len(t.lstrip("0")) > len(str(hi)):
+        raise CampaignError(f"{option}: a number of {len(t.lstrip('0'))} digits: must be <= "
+                            f"{hi:,}" + (f"; {hint}" if hint else ""))
+    return as_int(option, int(t), error=CampaignError, lo=lo, hi=hi, hint=hint)
 
 
 @functools.lru_cache(maxsize=1)
@@ -93,9 +122,14 @@ class Campaign:
             if r.plant.n_modes != n0:
                 raise CampaignError(f"case {n!r} has {r.plant.n_modes} modes, {names[0]!r} has "
                                     f"{n0}: compared cases must share the plant")
-        object.__setattr__(self, "seed", _int("seed", self.seed, 0))
-        object.__setattr__(self, "samples", _int("samples", self.samples, 1))
-        object.__setattr__(self, "chunk_size", _int("chunk_size", self.chunk_size, 1))
+        object.__setattr__(self, "seed", _int("seed", self.seed))
+        object.__setattr__(self, "samples", _int("samples", self.samples))
+        object.__setattr__(self, "chunk_size", _int("chunk_size", self.chunk_size))
+        reqs = tuple(self.requirements)
+        if not all(isinstance(r, Requirement) for r in reqs):
+            raise CampaignError("campaign requirements: must be Requirement objects (use "
+                                "parse_requirements on their text)")
+        object.__setattr__(self, "requirements", reqs)
 
     @classmethod
     def from_table(cls, cases, table: dict | None = None, *, samples=None, seed=None,
@@ -143,10 +177,13 @@ class Campaign:
         seeds = sample_seeds(self.dispersion, self.seed, indices, self.cases[0][1].seed)
         return values, seeds
 
-    def validate(self):
-        """Draw every sample and refuse invalid draws for any case; return the draws."""
-        idx = np.arange(self.samples)
-        values, seeds = self.draws(idx)
+    def validate(self, *, block: int = 4096, progress=None, keep: bool = True):
+        """Draw every sample and refuse invalid draws for any case.
+
+        Works in blocks of ``block`` samples (memory stays bounded) and calls ``progress(n)``
+        after each block. Returns the draws ``(values, seeds)`` when ``keep``, else None.
+        """
+        runs = []
         seen = set()
         for name, run in self.cases:
             # the checks depend on the plant, dt and the dispersed objects only
@@ -158,22 +195,43 @@ class Campaign:
                 seen.add(key)
             except TypeError:            # an unhashable field: check every case
                 pass
-            check_draws(self.dispersion, values, idx, run, name=name)
-        return values, seeds
+            runs.append((name, run))
+        vals, sds = [], []
+        for start in range(0, self.samples, block):
+            idx = np.arange(start, min(start + block, self.samples))
+            values, seeds = self.draws(idx)
+            for name, run in runs:
+                check_draws(self.dispersion, values, idx, run, name=name)
+            if keep:
+                vals.append(values)
+                sds.append(seeds)
+            if progress is not None:
+                progress(idx.size)
+        if keep:
+            return np.concatenate(vals), np.concatenate(sds)
+        return None
 
     def manifest(self) -> dict:
-        """What defines the campaign's results (``DIR/campaign.json``; ``--resume`` compares)."""
-        from .. import __version__
-        return {
-            "flexslew_version": __version__,
-            "code_sha256": code_fingerprint(),
-            "cases": [{"name": n, "run": describe_run(r)} for n, r in self.cases],
-            "dispersions": self.dispersion.to_dict(),
-            "requirements": [str(r) for r in self.requirements],
-            "seed": self.seed,
-            "samples": self.samples,
-            "chunk_size": self.chunk_size,
-            "seeding": "value of parameter p for sample i: default_rng(SeedSequence([seed, i, "
-                       "crc32(p)])); disturbance/noise seed of sample i: SeedSequence([seed, i])"
-                       ".generate_state(1, uint64) >> 1",
-        }
+        """What defines the campaign's results (``DIR/campaign.json``; ``--resume`` compares):
+        plain JSON data that rebuilds this campaign (see ``flexslew.campaign.manifest``)."""
+        from .manifest import manifest_of
+        return manifest_of(self)
+
+    @property
+    def identity(self) -> str:
+        """The campaign id: SHA-256 of the manifest (seed, cases, dispersions, requirements,
+        samples, chunk size, code fingerprint). Every chunk file carries it."""
+        return self.manifest()["campaign_id"]
+
+    def result_columns(self) -> int:
+        from ..metrics import METRIC_KEYS
+        from .runner import frequency_modes
+        names = self.dispersion.names
+        return (5 + len(names) + len(frequency_modes(names, self.cases[0][1].plant.n_modes))
+                + len(METRIC_KEYS))
+
+    def memory_estimate(self) -> int:
+        """Bytes of the final results table in memory (rows x columns x 8, plus the case and
+        error strings): ``results.parquet`` and the report hold it whole."""
+        rows = self.samples * len(self.cases)
+        return rows * (self.result_columns() * 8 + 16)

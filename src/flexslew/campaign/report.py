@@ -305,8 +305,8 @@ def write_report(store, campaign, table) -> dict:
 
     table = _rows(table)
     summary = summarise(table, campaign)
-    store.write_json(store.summary_path, summary)
-    store.figures_dir.mkdir(exist_ok=True)
+    store.write_json("summary.json", summary)
+    figdir = store.figures()
     plt = _plt()
     figs = [("histograms", "Metric histograms", fig_histograms(table, campaign)),
             ("robustness", "Residual energy against the frequency error of mode 1",
@@ -358,7 +358,7 @@ def write_report(store, campaign, table) -> dict:
         # one render for the file and the page (the layouts are fixed, no tight-bbox pass)
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=DPI)
-        (store.figures_dir / f"{stem}.png").write_bytes(buf.getvalue())
+        figdir.write_bytes(f"{stem}.png", buf.getvalue())
         uri = "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
         parts.append(f"<h3>{html.escape(title)}</h3><img src=\"{uri}\" "
                      f"alt=\"{html.escape(title)}\">")
@@ -366,13 +366,13 @@ def write_report(store, campaign, table) -> dict:
     parts.append("<h2>Manifest</h2><pre>" + html.escape(
         json.dumps(store.load_manifest(), indent=2)) + "</pre>")
     page = _html.page(f"Campaign: {' vs '.join(campaign.case_names)}", "".join(parts))
-    (store.root / "summary.html").write_text(page, encoding="utf-8")
+    store.dir.write_text("summary.html", page)
     return summary
 
 
 # --- replay ----------------------------------------------------------------------------------
 
-def _fallback_figure(res, path, title):
+def _fallback_figure(res, title):
     plt = _plt()
     fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
     ax[0].plot(res.t, np.degrees(res.theta), label="theta")
@@ -386,8 +386,7 @@ def _fallback_figure(res, path, title):
     ax[2].set_xlabel("t [s]")
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
 
 
 def replay(out, index: int, *, case: str | None = None, figure: bool = True) -> dict:
@@ -401,9 +400,10 @@ def replay(out, index: int, *, case: str | None = None, figure: bool = True) -> 
     from .dispersion import apply_values
     from .store import Store, read_results
 
-    store = Store(out)
+    store = Store(out, create=False, what="DIR")
     campaign = store.load_campaign()
-    index = int(index)
+    from .._validate import as_int
+    index = as_int("INDEX", index, error=CampaignError)
     if not 0 <= index < campaign.samples:
         raise CampaignError(f"INDEX = {index}: must be in 0..{campaign.samples - 1} (the "
                             f"campaign's sample indices)")
@@ -421,7 +421,7 @@ def replay(out, index: int, *, case: str | None = None, figure: bool = True) -> 
         hit = [r for r in t.filter(np.asarray(t.column("sample")) == index).to_pylist()
                if r["case"] == case]
         row = hit[0] if hit else None
-    except Exception:
+    except CampaignError:
         row = None
     err = None
     try:
@@ -438,19 +438,20 @@ def replay(out, index: int, *, case: str | None = None, figure: bool = True) -> 
                         for k in METRIC_KEYS)
     path = None
     if figure and res is not None:
-        store.figures_dir.mkdir(parents=True, exist_ok=True)
-        path = store.figures_dir / f"replay-{index:06d}-{case}.png"
         title = f"{case}, sample {index} (seed {s.seed})"
         try:
             from ..plotting import plot_result
         except ImportError:
-            _fallback_figure(res, path, title)
+            fig = _fallback_figure(res, title)
         else:
-            fig = plot_result(res, path=path, title=title)
-            try:
-                _plt().close(fig if not isinstance(fig, tuple) else fig[0])
-            except Exception:
-                pass
+            fig = plot_result(res, title=title)
+            fig = fig[0] if isinstance(fig, tuple) else fig
+        name = f"replay-{index:06d}-{case}.png"
+        if "/" in name or "\\" in name or "\0" in name:
+            name = f"replay-{index:06d}-case{campaign.case_names.index(case)}.png"
+        with store.dir.lock("flexslew campaign replay"):
+            path = store.figures().write_figure(name, fig, dpi=110)
+        _plt().close(fig)
     return {"result": res, "metrics": metrics, "row": row, "identical": identical,
             "figure": path, "case": case, "error": err, "seed": s.seed,
             "values": dict(zip(campaign.dispersion.names, values[0].tolist()))}

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._validate import _short
 from ..errors import CampaignError
 from ..metrics import METRIC_KEYS
 
@@ -33,20 +34,27 @@ class Requirement:
     @classmethod
     def parse(cls, text: str) -> "Requirement":
         if not isinstance(text, str):
-            raise CampaignError(f"requirement {text!r}: must be a string like "
+            raise CampaignError(f"requirement {_short(text)}: must be a string like "
                                 f"\"settling_time_s <= 40\"")
         m = _RE.match(text)
         if not m:
-            raise CampaignError(f"requirement {text!r}: must read 'METRIC OP NUMBER' with OP one "
+            raise CampaignError(f"requirement {_short(text)}: must read 'METRIC OP NUMBER' with OP one "
                                 f"of <=, <, >=, >, e.g. \"residual_energy <= 1e-3\"")
         metric, op, num = m.groups()
+        threshold = float(num)
+        if not math.isfinite(threshold):
+            raise CampaignError(f"requirement {_short(text)}: threshold overflows to "
+                                f"{threshold}; give a finite number")
         if metric not in METRIC_KEYS:
-            raise CampaignError(f"requirement {text!r}: unknown metric {metric!r}; the metrics "
+            raise CampaignError(f"requirement {_short(text)}: unknown metric {metric!r}; the metrics "
                                 f"are {', '.join(METRIC_KEYS)}")
-        return cls(metric, op, float(num))
+        return cls(metric, op, threshold)
 
     def __str__(self):
-        return f"{self.metric} {self.op} {self.threshold:g}"
+        # the shortest text that reads back as the same float: thresholds are never rounded
+        # (the workers and the manifest get this text; Requirement.parse(str(r)) == r)
+        t = repr(float(self.threshold))
+        return f"{self.metric} {self.op} {t[:-2] if t.endswith('.0') else t}"
 
     def check(self, values) -> np.ndarray:
         """Pass (True) per run; NaN fails."""
@@ -65,7 +73,7 @@ def parse_requirements(items) -> tuple:
     if items is None:
         items = DEFAULT_REQUIREMENTS
     if isinstance(items, str) or not isinstance(items, (list, tuple)):
-        raise CampaignError(f"campaign.requirements = {items!r}: must be a list of strings, e.g. "
+        raise CampaignError(f"campaign.requirements = {_short(items)}: must be a list of strings, e.g. "
                             f"[\"settling_time_s <= 40\", \"residual_energy <= 1e-3\"]")
     return tuple(Requirement.parse(t) for t in items)
 

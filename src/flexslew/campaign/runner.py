@@ -250,6 +250,105 @@ class _Threads:
         self.pool.shutdown(wait=False, cancel_futures=True)
 
 
+#: How long to wait for a scheduler to answer (connect, handshake, client start), s.
+CONNECT_TIMEOUT_S = 10.0
+
+
+def parse_scheduler(address) -> tuple:
+    """``(host, port)`` of a ``tcp://HOST:PORT`` scheduler address, or a CampaignError.
+
+    Only plain TCP is accepted: ``tls://`` needs certificates flexslew does not configure,
+    ``http(s)://`` is a dashboard, not a scheduler.
+    """
+    from urllib.parse import urlsplit
+
+    a = str(address).strip()
+    shown = a if len(a) <= 80 else a[:77] + "..."
+    fix = ("give 'local' or the scheduler's address as printed by 'dask scheduler', e.g. "
+           "tcp://127.0.0.1:8786")
+    if "://" not in a:
+        raise CampaignError(f"--scheduler {shown!r}: not an address; {fix}")
+    scheme = a.split("://", 1)[0].lower()
+    if scheme in ("http", "https"):
+        raise CampaignError(f"--scheduler {shown!r}: an http address is a web page (the Dask "
+                            f"dashboard), not a scheduler; {fix}")
+    if scheme in ("tls", "ucx", "inproc", "ws", "wss"):
+        raise CampaignError(f"--scheduler {shown!r}: the {scheme}:// protocol is not supported "
+                            f"by flexslew campaigns (no security or transport options); run the "
+                            f"scheduler on tcp:// inside a trusted network, {fix}")
+    if scheme != "tcp":
+        raise CampaignError(f"--scheduler {shown!r}: unknown protocol {scheme!r}; {fix}")
+    try:
+        u = urlsplit(a)
+        host, port = u.hostname, u.port
+    except ValueError as exc:
+        raise CampaignError(f"--scheduler {shown!r}: malformed address ({exc}); {fix}") from None
+    if u.path not in ("", "/") or u.query or u.fragment or u.username or u.password:
+        raise CampaignError(f"--scheduler {shown!r}: a scheduler address is tcp://HOST:PORT "
+                            f"only (no path, query or user); {fix}")
+    if not host:
+        raise CampaignError(f"--scheduler {shown!r}: no host; {fix}")
+    if port is None:
+        raise CampaignError(f"--scheduler {shown!r}: no port; {fix}")
+    if not 1 <= port <= 65535:
+        raise CampaignError(f"--scheduler {shown!r}: port {port} is outside 1..65535; {fix}")
+    return host, port
+
+
+def probe_scheduler(address, timeout: float = CONNECT_TIMEOUT_S) -> None:
+    """Check, within ``timeout`` seconds, that a Dask scheduler answers at ``address``.
+
+    A Dask peer sends its handshake (a small frame count and frame lengths as little-endian
+    uint64) as soon as a connection opens, before reading anything. Something else on the
+    port (an HTTP server, which waits for a request; a silent socket; a banner of text) is
+    refused here, before the Dask client reads a length from it.
+    """
+    import socket
+    import struct
+
+    host, port = parse_scheduler(address)
+    deadline = time.monotonic() + timeout
+    try:
+        sock = socket.create_connection((host, port), timeout=timeout)
+    except socket.timeout:
+        raise CampaignError(f"--scheduler {address}: no connection within {timeout:g} s; check "
+                            f"the host and port, or start one with 'dask scheduler'") from None
+    except OSError as exc:
+        raise CampaignError(f"--scheduler {address}: cannot connect ({exc.strerror or exc}); "
+                            f"start one with 'dask scheduler' and 'dask worker "
+                            f"{address}'") from None
+    try:
+        got = b""
+        while len(got) < 16:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                break
+            sock.settimeout(left)
+            try:
+                b = sock.recv(16 - len(got))
+            except socket.timeout:
+                break
+            except OSError as exc:
+                raise CampaignError(f"--scheduler {address}: the connection failed "
+                                    f"({exc.strerror or exc}); is a Dask scheduler "
+                                    f"listening there?") from None
+            if not b:
+                break
+            got += b
+    finally:
+        sock.close()
+    if len(got) < 16:
+        raise CampaignError(
+            f"--scheduler {address}: the port accepts connections but did not answer like a "
+            f"Dask scheduler within {timeout:g} s (received {len(got)} bytes); check the port "
+            f"(8786 by default; 8787 is the dashboard)")
+    n_frames, first = struct.unpack("<QQ", got)
+    if not 1 <= n_frames <= 64 or first > (1 << 30):
+        raise CampaignError(
+            f"--scheduler {address}: the service on this port is not a Dask scheduler (it "
+            f"sent {got[:16]!r}); check the port (8786 by default; 8787 is the dashboard)")
+
+
 class _Dask:
     """A Dask cluster: ``"local"`` starts a LocalCluster, else ``tcp://host:port``."""
 
@@ -271,11 +370,9 @@ class _Dask:
             self.client = Client(self.cluster)
             self.label = f"Dask LocalCluster ({len(self.cluster.workers)} workers)"
         else:
-            if "://" not in address:
-                raise CampaignError(f"--scheduler {address!r}: give 'local' or a scheduler "
-                                    f"address like tcp://127.0.0.1:8786")
+            probe_scheduler(address)
             try:
-                self.client = Client(address, timeout="10s")
+                self.client = Client(address, timeout=f"{CONNECT_TIMEOUT_S:g}s")
             except (OSError, TimeoutError) as exc:
                 raise CampaignError(f"--scheduler {address}: cannot connect ({exc}); start one "
                                     f"with 'dask scheduler' and 'dask worker {address}'") from None
@@ -316,11 +413,23 @@ def _executor(scheduler, workers):
     return _Dask(scheduler, workers)
 
 
+def check_scheduler(scheduler) -> None:
+    """Refuse a malformed ``--scheduler`` before any work (the connection is tried later)."""
+    if scheduler in (None, "", "threads", "embedded", "local") or not isinstance(scheduler,
+                                                                                  str):
+        return
+    parse_scheduler(scheduler)
+
+
 # --- progress ----------------------------------------------------------------------------------
 
 class _Progress:
-    def __init__(self, total, done, enabled, label):
+    """A Rich progress display on stderr, started before the draws (so the first second shows
+    something): a "checking draws" bar, then the samples bar."""
+
+    def __init__(self, enabled, label):
         self.p = None
+        self.task = None
         if not enabled:
             return
         from rich.console import Console
@@ -333,14 +442,20 @@ class _Progress:
                 sp = task.finished_speed or task.speed
                 return Text(f"{sp:,.0f} samples/s" if sp else "… samples/s")
 
-        self.p = Progress(TextColumn(f"campaign [{label}]"), BarColumn(), MofNCompleteColumn(),
+        self.p = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                           Rate(""), TimeElapsedColumn(), TextColumn("ETA"),
                           TimeRemainingColumn(), console=Console(stderr=True), transient=False)
         self.p.start()
-        self.task = self.p.add_task("samples", total=total, completed=done)
+        self.label = label
+
+    def stage(self, description, total, done=0):
+        if self.p is not None:
+            if self.task is not None:
+                self.p.stop_task(self.task)
+            self.task = self.p.add_task(description, total=total, completed=done)
 
     def advance(self, n):
-        if self.p is not None:
+        if self.p is not None and self.task is not None:
             self.p.advance(self.task, n)
 
     def close(self):
@@ -352,7 +467,7 @@ class _Progress:
 
 @dataclass
 class CampaignRun:
-    """What ``run_campaign`` did: where, how, and the timings (s)."""
+    """What ``run_campaign`` did: where, how, the timings (s), and notes (chunks re-run)."""
 
     out: object
     summary: dict
@@ -360,10 +475,47 @@ class CampaignRun:
     chunks_run: int
     chunks_reused: int
     timings: dict
+    notes: list = None
+    error_rows: int = 0
+    rows: int = 0
+
+
+def _memory_limit() -> int:
+    """A third of this machine's physical memory, bytes (the results table, its Parquet copy
+    and the report's arrays are held at once)."""
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE") // 3
+    except (ValueError, OSError, AttributeError):      # pragma: no cover - non-POSIX
+        return 4 << 30
+
+
+def _gb(n) -> str:
+    return f"{n / 1e9:,.3g} GB" if n < 1e15 else f"{n / 1e12:,.3g} TB"
+
+
+def check_resources(campaign, workers=None) -> None:
+    """Refuse, before any draw, a campaign whose results would not fit in memory."""
+    need = campaign.memory_estimate()
+    limit = _memory_limit()
+    if need > limit:
+        rows = campaign.samples * len(campaign.cases)
+        raise CampaignError(
+            f"--samples {campaign.samples:,}: the results table would take about {_gb(need)} "
+            f"of memory ({rows:,} rows x {campaign.result_columns()} columns x 8 bytes), over "
+            f"the limit of {_gb(limit)} (a third of this machine's memory); run fewer samples, "
+            f"or split the campaign into several runs with different --seed")
+    if workers is not None:
+        from .._validate import as_int
+        as_int("--workers", workers, error=CampaignError, lo=1, hi=MAX_WORKERS,
+               hint=f"give 1..{MAX_WORKERS} threads or LocalCluster workers")
+
+
+#: Most threads / LocalCluster workers a campaign starts.
+MAX_WORKERS = 1024
 
 
 def run_campaign(campaign, out, *, scheduler=None, workers=None, resume=False,
-                 progress=False, on_chunk=None, report=True) -> CampaignRun:
+                 progress=False, on_chunk=None, report=True, log=None) -> CampaignRun:
     """Run (or finish, with ``resume``) a campaign into the directory ``out``.
 
     Parameters
@@ -376,29 +528,46 @@ def run_campaign(campaign, out, *, scheduler=None, workers=None, resume=False,
     workers : int, optional
         Threads (embedded) or LocalCluster workers; default the number of cores.
     resume : bool
-        Finish the campaign already in ``out`` (refused if its manifest differs).
+        Finish the campaign already in ``out`` (refused if its manifest differs). Every chunk
+        file is verified (campaign id, chunk index, rows' SHA-256); a bad one runs again.
     progress : bool
-        Show a Rich progress bar on stderr.
+        Show a Rich progress bar on stderr (the draws too).
     on_chunk : callable(k, samples_done), optional
         Called after each chunk file is written (tests use it to interrupt).
     report : bool
         Write summary.json, the figures and summary.html at the end.
+    log : callable(str), optional
+        Receives warnings as they happen (a chunk re-run on resume); also in ``.notes``.
 
-    Every bad dispersion is refused (CampaignError) before any work starts.
+    Every bad dispersion is refused (CampaignError) before any work starts; the directory is
+    held with an exclusive lock for the whole run.
     """
     t0 = time.perf_counter()
-    values, seeds = campaign.validate()            # all draws + validity, before any work
-    t_draw = time.perf_counter() - t0
-    store = Store(out)
-    store.prepare(campaign, resume=resume)
-    C = len(campaign.cases)
-    expected = {k: len(campaign.chunk_range(k)) * C for k in range(campaign.n_chunks)}
-    done = store.complete_chunks(expected) if resume else set()
-    todo = [k for k in range(campaign.n_chunks) if k not in done]
+    check_scheduler(scheduler)
+    check_resources(campaign, workers)
+    bar = _Progress(progress, "")
+    try:
+        bar.stage("checking draws", campaign.samples)
+        campaign.validate(progress=bar.advance, keep=False)   # before any work or directory
+        t_draw = time.perf_counter() - t0
+        store = Store(out)
+        with store.dir.lock("flexslew campaign" + (" --resume" if resume else "")):
+            return _run_locked(campaign, store, scheduler, workers, resume, bar, on_chunk,
+                               report, log, t0, t_draw)
+    finally:
+        bar.close()
+
+
+def _run_locked(campaign, store, scheduler, workers, resume, bar, on_chunk, report, log, t0,
+                t_draw):
+    manifest = store.prepare(campaign, resume=resume)
+    cid = manifest["campaign_id"]
     names = campaign.dispersion.names
     reqs = [str(r) for r in campaign.requirements]
     fmodes = frequency_modes(names, campaign.cases[0][1].plant.n_modes)
     schema = schema_for(names, fmodes)
+    done = store.verify_chunks(campaign, schema, cid, log=log) if resume else set()
+    todo = [k for k in range(campaign.n_chunks) if k not in done]
     done_samples = sum(len(campaign.chunk_range(k)) for k in done)
     from .definition import code_fingerprint
     fingerprint = code_fingerprint()
@@ -406,19 +575,19 @@ def run_campaign(campaign, out, *, scheduler=None, workers=None, resume=False,
     if todo:
         import pyarrow as pa
         blas = single_threaded_blas().__enter__()
-        ex = _executor(scheduler, workers)
-        t_start = time.perf_counter() - t1
-        label = ex.label
-        bar = _Progress(campaign.samples, done_samples, progress, label)
+        ex = None
         futures = []
         try:
+            ex = _executor(scheduler, workers)
+            t_start = time.perf_counter() - t1
+            label = ex.label
+            bar.stage(f"campaign [{label}]", campaign.samples, done_samples)
             for k in todo:
                 r = campaign.chunk_range(k)
                 idx = np.arange(r.start, r.stop, dtype=np.int64)
-                futures.append(ex.submit(k, run_chunk, campaign.cases, names,
-                                         values[r.start:r.stop], seeds[r.start:r.stop], idx,
-                                         reqs))
-            pending = set(futures)
+                values, seeds = campaign.draws(idx)         # pure function of the indices
+                futures.append(ex.submit(k, run_chunk, campaign.cases, names, values, seeds,
+                                         idx, reqs))
             for f in ex.as_completed(futures):
                 k = f.chunk
                 try:
@@ -434,33 +603,36 @@ def run_campaign(campaign, out, *, scheduler=None, workers=None, resume=False,
                         f"chunk {k} ran on a worker with other flexslew code (sources sha256 "
                         f"{str(code)[:12]}..., this process {fingerprint[:12]}...): rows would "
                         f"not be reproducible; install the same flexslew on every worker")
-                store.write_chunk(k, pa.table(cols, schema=schema))
-                pending.discard(f)
+                store.write_chunk(k, pa.table(cols, schema=schema), cid)
                 n = len(campaign.chunk_range(k))
                 done_samples += n
                 bar.advance(n)
                 if on_chunk is not None:
                     on_chunk(k, done_samples)
         except BaseException:
-            ex.cancel([f for f in futures if not f.done()])
+            if ex is not None:
+                ex.cancel([f for f in futures if not f.done()])
             raise
         finally:
-            bar.close()
-            ex.close()
+            if ex is not None:
+                ex.close()
             blas.__exit__(None, None, None)
     else:
         label = "nothing to run"
         t_start = 0.0
     t_run = time.perf_counter() - t1 - t_start
-    table = store.finalize(campaign.n_chunks)
+    table = store.finalize(campaign, schema, cid)
     summary = {}
     t2 = time.perf_counter()
     if report:
         from .report import write_report
         summary = write_report(store, campaign, table)
     t_report = time.perf_counter() - t2
+    errors = table.column("error").null_count
     return CampaignRun(out=store.root, summary=summary, executor=label,
                        chunks_run=len(todo), chunks_reused=len(done),
                        timings={"draws_and_checks": t_draw, "executor_start": t_start,
                                 "run": t_run,
-                                "report": t_report, "total": time.perf_counter() - t0})
+                                "report": t_report, "total": time.perf_counter() - t0},
+                       notes=list(store.notes), rows=table.num_rows,
+                       error_rows=table.num_rows - errors)

@@ -41,10 +41,10 @@ def register(app: typer.Typer) -> None:
 @campaign_app.command("run")
 def run(
     scenario: str = typer.Argument(..., help="Shipped scenario name or path to a .toml file."),
-    samples: int = typer.Option(None, "--samples", "-n", min=1,
+    samples: str = typer.Option(None, "--samples", "-n",
                                 help="Number of samples (default: the \\[campaign] table's, else "
                                      "1000)."),
-    seed: int = typer.Option(None, "--seed", min=0, help="Campaign seed (default: the table's, "
+    seed: str = typer.Option(None, "--seed", help="Campaign seed (default: the table's, "
                                                          "else 0)."),
     out: str = typer.Option(None, "--out", "-o", help="Campaign directory (default: "
                                                       "campaign-SCENARIO)."),
@@ -52,14 +52,14 @@ def run(
                                   help="'local' (a Dask LocalCluster) or tcp://host:port (an "
                                        "existing Dask scheduler). Default: threads in this "
                                        "process."),
-    workers: int = typer.Option(None, "--workers", min=1,
+    workers: str = typer.Option(None, "--workers",
                                 help="Threads, or LocalCluster workers (default: the cores)."),
     resume: bool = typer.Option(False, "--resume", help="Finish the campaign in --out: run "
                                                         "only the missing chunks."),
     compare: str = typer.Option(None, "--compare",
                                 help="Comma-separated scenarios run on the same samples, e.g. "
                                      "pid-awc-is,vsofc-sc-is."),
-    chunk_size: int = typer.Option(None, "--chunk-size", min=1,
+    chunk_size: str = typer.Option(None, "--chunk-size",
                                    help="Samples per chunk (one batch call; default: the [campaign] table's, else 32)."),
     duration: float = typer.Option(None, "--duration", help="Override every case's simulated "
                                                             "time, s (quick trials)."),
@@ -74,34 +74,72 @@ def run(
 
     Example: flexslew campaign vsofc-sc-is --samples 1000 --out mc
     """
+    import math
     from dataclasses import replace
 
     from flexslew.campaign import Campaign, load_cases, run_campaign
+    from flexslew.campaign.definition import (MAX_CHUNK_SIZE, MAX_SAMPLES, MAX_SEED,
+                                              check_count)
+    from flexslew.campaign.runner import MAX_WORKERS, check_scheduler
     from flexslew.errors import CampaignError
 
     from ._common import dumps
 
+    # every number and address is checked where it enters, before any file is read
+    if samples is not None:
+        samples = check_count("--samples", samples, 1, MAX_SAMPLES)
+    if seed is not None:
+        seed = check_count("--seed", seed, 0, MAX_SEED)
+    if chunk_size is not None:
+        chunk_size = check_count("--chunk-size", chunk_size, 1, MAX_CHUNK_SIZE)
+    if workers is not None:
+        workers = check_count("--workers", workers, 1, MAX_WORKERS)
+    check_scheduler(scheduler)
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise CampaignError(f"--duration {duration}: must be a finite number > 0 s")
     names = [scenario]
     if compare:
         names += [c.strip() for c in compare.split(",") if c.strip() and c.strip() != scenario]
     cases, table = load_cases(names)
     if duration is not None:
-        if not duration > 0:
-            raise CampaignError(f"--duration {duration}: must be > 0 s")
+        from flexslew.engine import steps_for
+        for n, r in cases:
+            try:
+                steps_for(float(duration), r.dt)
+            except Exception as exc:
+                raise CampaignError(f"--duration {duration}: {exc}") from None
         cases = tuple((n, replace(r, duration=float(duration))) for n, r in cases)
     camp = Campaign.from_table(cases, table, samples=samples, seed=seed, chunk_size=chunk_size)
     out = out or f"campaign-{'-vs-'.join(n for n, _ in cases)}"
+
+    def log(msg):
+        typer.secho(msg, err=True, fg="yellow")
+
     try:
         res = run_campaign(camp, out, scheduler=scheduler, workers=workers, resume=resume,
-                           progress=not json_out)
+                           progress=not json_out, log=log)
     except KeyboardInterrupt:
         typer.secho(f"interrupted: the finished chunks are in {out}/results; finish with "
                     f"the same command and --resume", err=True, fg="yellow")
         raise typer.Exit(130)
     s = res.summary
+    all_bad = [c for c, d in s["per_case"].items() if d["n"] and d["errors"] == d["n"]]
+    n_err = sum(d["errors"] for d in s["per_case"].values())
+    n_all = sum(d["n"] for d in s["per_case"].values())
     if json_out:
         typer.echo(dumps({**s, "out": str(res.out), "executor": res.executor,
                           "timings_s": res.timings}))
+    if all_bad:
+        first = next(w["error"] for w in s["per_case"][all_bad[0]]["worst"] if w["error"])
+        raise CampaignError(
+            f"every run of case(s) {', '.join(all_bad)} ended in an error ({n_err} of {n_all} "
+            f"runs in all; first: {first}); the rows are in {res.out}/results.parquet; fix "
+            f"the scenario or the dispersions (replay one with 'flexslew campaign replay "
+            f"{res.out} INDEX')")
+    if n_err:
+        log(f"warning: {n_err} of {n_all} runs ({n_err / n_all:.1%}) ended in an error (NaN "
+            f"metrics, counted as failures); see 'errors' in {res.out}/summary.json")
+    if json_out:
         return
     from rich.console import Console
     from rich.table import Table
@@ -124,7 +162,7 @@ def run(
 @campaign_app.command("replay")
 def replay_cmd(
     directory: str = typer.Argument(..., metavar="DIR", help="A campaign directory."),
-    index: int = typer.Argument(..., metavar="INDEX", help="Sample index."),
+    index: str = typer.Argument(..., metavar="INDEX", help="Sample index."),
     case: str = typer.Option(None, "--case", help="Which compared case (default: the first)."),
     json_out: bool = typer.Option(False, "--json", help="Print JSON."),
 ):
@@ -134,9 +172,11 @@ def replay_cmd(
     Example: flexslew campaign replay mc 17
     """
     from flexslew.campaign import replay
+    from flexslew.campaign.definition import MAX_SAMPLES, check_count
 
     from ._common import dumps
 
+    index = check_count("INDEX", index, 0, MAX_SAMPLES - 1)
     r = replay(directory, index, case=case)
     data = {"case": r["case"], "sample": index, "seed": r["seed"], "values": r["values"],
             "metrics": r["metrics"], "identical_to_row": r["identical"], "error": r["error"],

@@ -1,0 +1,279 @@
+"""The campaign manifest, ``DIR/campaign.json``: plain JSON data that rebuilds the campaign.
+
+The manifest is what ``--resume`` and ``campaign replay`` rebuild the :class:`Campaign` from.
+It is data, never code: each case's run is stored as the plain fields of its parameter objects
+(plant, controller, reference model, shaper, actuator, disturbance, uncertainty, sensors) and
+rebuilt by calling the constructors of a fixed list of flexslew classes, which validate every
+value as they would for a scenario file; the dispersions and requirements are stored in their
+own table form and rebuilt through :func:`parse_dispersions` and :func:`parse_requirements`.
+Nothing in a manifest is imported, evaluated or unpickled.
+
+``campaign_id`` is the SHA-256 of the canonical JSON of everything else (seed, cases,
+dispersions, requirements, samples, chunk size, code fingerprint): each chunk file carries it,
+so a chunk of another campaign is recognised.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+
+from ..errors import CampaignError, FlexslewError
+
+__all__ = ["FORMAT", "FORMAT_VERSION", "encode_run", "decode_run", "campaign_id",
+           "canonical_json", "manifest_of", "campaign_from_manifest", "parse_manifest_text"]
+
+FORMAT = "flexslew-campaign"
+FORMAT_VERSION = 2
+_RECOVER = "rerun the campaign without --resume into a new --out"
+
+
+def canonical_json(obj) -> str:
+    """JSON with sorted keys and no whitespace: floats as shortest round-trip reprs."""
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=True)
+
+
+def campaign_id(manifest: dict) -> str:
+    """SHA-256 of the manifest without its own ``campaign_id`` key."""
+    body = {k: v for k, v in manifest.items() if k != "campaign_id"}
+    return hashlib.sha256(canonical_json(body).encode("utf-8")).hexdigest()
+
+
+# --- the classes a manifest may name, and how to rebuild them ---------------------------------
+
+def _classes():
+    from ..actuator import Actuator, Sensors
+    from ..controllers import VSOFC, PIDAntiWindup
+    from ..disturbance import Disturbance
+    from ..reference import ReferenceModel
+    from ..uncertainty import Uncertainty
+    return {"controller": {"PIDAntiWindup": PIDAntiWindup, "VSOFC": VSOFC},
+            "reference": ReferenceModel, "actuator": Actuator, "disturbance": Disturbance,
+            "uncertainty": Uncertainty, "sensors": Sensors}
+
+
+def _plain(v):
+    """A dataclass field value as JSON data (tuples as lists; floats kept exactly)."""
+    if isinstance(v, (tuple, list)):
+        return [_plain(x) for x in v]
+    if hasattr(v, "item") and not isinstance(v, (str, bytes)):   # NumPy scalars
+        v = v.item()
+    if isinstance(v, (bool, int, float, str)) or v is None:
+        return v
+    raise CampaignError(f"cannot store a {type(v).__name__} value in campaign.json")
+
+
+def _fields(obj) -> dict:
+    return {f.name: _plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+
+
+def encode_run(run) -> dict:
+    """A RunSpec as plain data (the manifest's ``cases[i].run``)."""
+    cls = _classes()
+    ctrl = type(run.controller).__name__
+    if cls["controller"].get(ctrl) is not type(run.controller):
+        raise CampaignError(f"controller {ctrl}: a campaign stores PIDAntiWindup or VSOFC "
+                            f"controllers only")
+    plant = run.plant.to_dict()
+    plant["name"] = run.plant.name
+    d = {"plant": _plain_dict(plant),
+         "controller": {"type": ctrl, **_fields(run.controller)},
+         "reference": _fields(run.reference),
+         "shaper": None if run.shaper is None else _plain_dict(
+             {k: v for k, v in run.shaper.to_dict().items() if k != "duration"}),
+         "actuator": _fields(run.actuator), "disturbance": _fields(run.disturbance),
+         "uncertainty": _fields(run.uncertainty), "sensors": _fields(run.sensors),
+         "duration": float(run.duration), "dt": float(run.dt), "seed": int(run.seed),
+         "name": str(run.name)}
+    return d
+
+
+def _plain_dict(d: dict) -> dict:
+    return {str(k): _plain(v) for k, v in d.items()}
+
+
+def _as_tuples(v):
+    return tuple(_as_tuples(x) for x in v) if isinstance(v, list) else v
+
+
+def _check_json_types(where, v):
+    if isinstance(v, dict):
+        for k, x in v.items():
+            _check_json_types(f"{where}.{k}", x)
+    elif isinstance(v, list):
+        for i, x in enumerate(v):
+            _check_json_types(f"{where}[{i}]", x)
+    elif not (isinstance(v, (bool, int, float, str)) or v is None):
+        raise CampaignError(f"{where}: {type(v).__name__} is not a manifest value")
+
+
+def _build(where, ctor, data, *, drop=()):
+    """``ctor(**data)`` with the manifest's field names checked and errors naming the field."""
+    if not isinstance(data, dict):
+        raise CampaignError(f"{where} = {_short(data)}: must be a table")
+    data = {k: v for k, v in data.items() if k not in drop}
+    if dataclasses.is_dataclass(ctor):
+        known = [f.name for f in dataclasses.fields(ctor)]
+        unknown = sorted(set(data) - set(known))
+        missing = sorted(set(known) - set(data))
+        if unknown or missing:
+            raise CampaignError(f"{where}: " + "; ".join(
+                ([f"unknown key(s) {unknown}"] if unknown else [])
+                + ([f"missing key(s) {missing}"] if missing else [])))
+        data = {k: _as_tuples(v) for k, v in data.items()}
+    try:
+        return ctor(**data)
+    except FlexslewError as exc:
+        raise CampaignError(f"{where}: {exc}") from None
+    except (TypeError, ValueError, KeyError, IndexError, OverflowError) as exc:
+        raise CampaignError(f"{where}: invalid ({type(exc).__name__}: {exc})") from None
+
+
+def _short(v, n=60):
+    from .._validate import _short as s
+    return s(v, n)
+
+
+def decode_run(where: str, d):
+    """Rebuild a RunSpec from :func:`encode_run`'s data, validating every field."""
+    from ..model import FlexibleSpacecraft
+    from ..scenario import RunSpec
+    from ..shaping import Shaper
+
+    cls = _classes()
+    if not isinstance(d, dict):
+        raise CampaignError(f"{where} = {_short(d)}: must be a table")
+    keys = ("plant", "controller", "reference", "shaper", "actuator", "disturbance",
+            "uncertainty", "sensors", "duration", "dt", "seed", "name")
+    unknown = sorted(set(d) - set(keys))
+    missing = [k for k in keys if k not in d]
+    if unknown or missing:
+        raise CampaignError(f"{where}: " + "; ".join(
+            ([f"unknown key(s) {unknown}"] if unknown else [])
+            + ([f"missing key(s) {missing}"] if missing else [])))
+    _check_json_types(where, d)
+    p = d["plant"]
+    if not isinstance(p, dict):
+        raise CampaignError(f"{where}.plant = {_short(p)}: must be a table")
+    pk = {"J", "coupling", "frequencies", "damping", "M_qq", "C_qq", "K_qq", "name"}
+    if set(p) - pk:
+        raise CampaignError(f"{where}.plant: unknown key(s) {sorted(set(p) - pk)}")
+    plant = _build(f"{where}.plant", FlexibleSpacecraft, p)
+    c = d["controller"]
+    if not isinstance(c, dict) or c.get("type") not in cls["controller"]:
+        raise CampaignError(f"{where}.controller.type = "
+                            f"{_short(c.get('type') if isinstance(c, dict) else c)}: must be "
+                            f"one of {sorted(cls['controller'])}")
+    controller = _build(f"{where}.controller", cls["controller"][c["type"]], c, drop=("type",))
+    shaper = None
+    if d["shaper"] is not None:
+        s = d["shaper"]
+        if not isinstance(s, dict) or set(s) - {"times", "amplitudes", "modes", "label"}:
+            raise CampaignError(f"{where}.shaper: must be a table of times, amplitudes, modes, "
+                                f"label")
+        shaper = _build(f"{where}.shaper", Shaper.from_dict, {"data": s})
+    parts = {k: _build(f"{where}.{k}", cls[k], d[k])
+             for k in ("reference", "actuator", "disturbance", "uncertainty", "sensors")}
+    for k, kind in (("duration", float), ("dt", float), ("seed", int), ("name", str)):
+        v = d[k]
+        ok = (isinstance(v, kind) and not isinstance(v, bool)) or (
+            kind is float and isinstance(v, int) and not isinstance(v, bool))
+        if not ok or (kind is float and not (math.isfinite(v) and v > 0)) or (
+                kind is int and not 0 <= v < 2 ** 63):
+            raise CampaignError(f"{where}.{k} = {_short(v)}: must be "
+                                + {"duration": "a finite number > 0 (s)",
+                                   "dt": "a finite number > 0 (s)",
+                                   "seed": "an integer in [0, 2^63)",
+                                   "name": "a string"}[k])
+    from ..engine import steps_for
+    try:
+        steps_for(float(d["duration"]), float(d["dt"]))
+    except FlexslewError as exc:
+        raise CampaignError(f"{where}.duration: {exc}") from None
+    return RunSpec(plant=plant, controller=controller, shaper=shaper, duration=float(d["duration"]),
+                   dt=float(d["dt"]), seed=int(d["seed"]), name=d["name"], **parts)
+
+
+# --- the manifest -----------------------------------------------------------------------------
+
+SEEDING = ("value of parameter p for sample i: default_rng(SeedSequence([seed, i, crc32(p)])); "
+           "disturbance/noise seed of sample i: SeedSequence([seed, i]).generate_state(1, "
+           "uint64) >> 1")
+
+
+def manifest_of(campaign) -> dict:
+    """The manifest of ``campaign`` (with its ``campaign_id``), checked to rebuild exactly."""
+    from .. import __version__
+    from .definition import code_fingerprint
+    m = {"format": FORMAT, "format_version": FORMAT_VERSION,
+         "flexslew_version": __version__, "code_sha256": code_fingerprint(),
+         "cases": [{"name": n, "run": encode_run(r)} for n, r in campaign.cases],
+         "dispersions": campaign.dispersion.to_dict(),
+         "requirements": [str(r) for r in campaign.requirements],
+         "seed": campaign.seed, "samples": campaign.samples, "chunk_size": campaign.chunk_size,
+         "seeding": SEEDING}
+    m = json.loads(canonical_json(m))            # exactly what a reader will see
+    m["campaign_id"] = campaign_id(m)
+    return m
+
+
+def parse_manifest_text(text: str, source: str) -> dict:
+    """The manifest dict from its JSON text; a malformed or foreign file is a CampaignError."""
+    try:
+        m = json.loads(text)
+    except (ValueError, RecursionError) as exc:
+        raise CampaignError(f"{source}: is not valid JSON ({exc}; truncated or edited?); "
+                            f"{_RECOVER}") from None
+    if not isinstance(m, dict) or m.get("format") != FORMAT:
+        raise CampaignError(f"{source}: is not a flexslew campaign manifest (no \"format\": "
+                            f"\"{FORMAT}\"); {_RECOVER}")
+    if m.get("format_version") != FORMAT_VERSION:
+        raise CampaignError(f"{source}: manifest format_version = "
+                            f"{_short(m.get('format_version'))}, this flexslew reads "
+                            f"{FORMAT_VERSION}; {_RECOVER}")
+    if m.get("campaign_id") != campaign_id(m):
+        raise CampaignError(f"{source}: campaign_id does not match the manifest's content (the "
+                            f"file was edited or damaged); {_RECOVER}")
+    return m
+
+
+def campaign_from_manifest(m: dict, source: str):
+    """Rebuild the :class:`Campaign` a manifest describes (every field validated)."""
+    from .definition import Campaign
+    from .dispersion import parse_dispersions
+    from .requirements import parse_requirements
+
+    need = ("cases", "dispersions", "requirements", "seed", "samples", "chunk_size",
+            "code_sha256")
+    missing = [k for k in need if k not in m]
+    if missing:
+        raise CampaignError(f"{source}: missing key(s) {missing}; {_RECOVER}")
+    if not isinstance(m["cases"], list) or not m["cases"]:
+        raise CampaignError(f"{source}: cases = {_short(m['cases'])}: must be a non-empty list; "
+                            f"{_RECOVER}")
+    try:
+        cases = []
+        for i, c in enumerate(m["cases"]):
+            if not isinstance(c, dict) or set(c) != {"name", "run"} or not isinstance(
+                    c["name"], str):
+                raise CampaignError(f"cases[{i}]: must be a table {{name = \"...\", run = ...}}")
+            cases.append((c["name"], decode_run(f"cases[{i}].run", c["run"])))
+        n_modes = cases[0][1].plant.n_modes
+        disp = parse_dispersions(m["dispersions"], n_modes, where="dispersions")
+        reqs = parse_requirements(m["requirements"])
+        camp = Campaign(cases=tuple(cases), dispersion=disp, requirements=reqs, seed=m["seed"],
+                        samples=m["samples"], chunk_size=m["chunk_size"])
+    except FlexslewError as exc:
+        raise CampaignError(f"{source}: {exc}; {_RECOVER}") from None
+    again = manifest_of(camp)
+    body = {k: v for k, v in m.items() if k not in ("flexslew_version", "code_sha256",
+                                                    "campaign_id")}
+    diff = sorted(k for k in set(body) | set(again)
+                  if k not in ("flexslew_version", "code_sha256", "campaign_id")
+                  and body.get(k) != again.get(k))
+    if diff:
+        raise CampaignError(f"{source}: does not rebuild exactly (differences in: "
+                            f"{', '.join(diff)}); {_RECOVER}")
+    return camp
