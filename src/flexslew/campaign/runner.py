@@ -280,9 +280,16 @@ def parse_scheduler(address) -> tuple:
         raise CampaignError(f"--scheduler {shown!r}: unknown protocol {scheme!r}; {fix}")
     try:
         u = urlsplit(a)
-        host, port = u.hostname, u.port
+        host = u.hostname
     except ValueError as exc:
         raise CampaignError(f"--scheduler {shown!r}: malformed address ({exc}); {fix}") from None
+    tail = u.netloc.rsplit("]", 1)[-1]
+    port_text = tail.rsplit(":", 1)[1] if ":" in tail else ""
+    if port_text and not port_text.isdigit():
+        raise CampaignError(f"--scheduler {shown!r}: port {port_text[:20]!r} is not a number; "
+                            f"{fix}")
+    port = int(port_text) if port_text and len(port_text) <= 6 else (
+        None if not port_text else 10 ** 6)
     if u.path not in ("", "/") or u.query or u.fragment or u.username or u.password:
         raise CampaignError(f"--scheduler {shown!r}: a scheduler address is tcp://HOST:PORT "
                             f"only (no path, query or user); {fix}")
@@ -291,7 +298,8 @@ def parse_scheduler(address) -> tuple:
     if port is None:
         raise CampaignError(f"--scheduler {shown!r}: no port; {fix}")
     if not 1 <= port <= 65535:
-        raise CampaignError(f"--scheduler {shown!r}: port {port} is outside 1..65535; {fix}")
+        raise CampaignError(f"--scheduler {shown!r}: port {port_text[:20]} is outside "
+                            f"1..65535; {fix}")
     return host, port
 
 
@@ -545,6 +553,8 @@ def run_campaign(campaign, out, *, scheduler=None, workers=None, resume=False,
     t0 = time.perf_counter()
     check_scheduler(scheduler)
     check_resources(campaign, workers)
+    if isinstance(scheduler, str) and scheduler not in ("", "threads", "embedded", "local"):
+        probe_scheduler(scheduler)        # a dead or foreign address fails before any file
     bar = _Progress(progress, "")
     try:
         bar.stage("checking draws", campaign.samples)

@@ -135,6 +135,7 @@ class Store:
                     f"--out {self.root}: already holds a campaign ({self.root / MANIFEST}); pass "
                     f"--resume to finish it, or choose another --out")
             old = self.load_manifest()
+            campaign_from_manifest(old, str(self.root / MANIFEST))   # data that rebuilds
             if old["campaign_id"] != manifest["campaign_id"]:
                 diff = [d for d in _diff(old, manifest) if d != "campaign_id"]
                 why = (" — the flexslew sources changed since it started, and rows are "
@@ -142,6 +143,7 @@ class Store:
                        if "code_sha256" in diff or "flexslew_version" in diff else "")
                 raise CampaignError(
                     f"--resume {self.root}: the campaign differs from the one started there "
+                    f"({self.root / MANIFEST}) "
                     f"(differences in: {', '.join(diff) or 'campaign_id'}{why}); resume with the "
                     f"same scenario, --samples, --seed, --chunk-size and --compare, or choose "
                     f"another --out")
