@@ -239,6 +239,15 @@ class _Threads:
         from concurrent.futures import as_completed
         return as_completed(futures)
 
+    def wait_any(self, futures):
+        """The finished futures among ``futures`` (blocks until at least one is)."""
+        from concurrent.futures import FIRST_COMPLETED, wait
+        return wait(futures, return_when=FIRST_COMPLETED).done
+
+    @property
+    def window(self):
+        return 2 * self.workers + 2
+
     def result(self, f):
         return f.result()
 
@@ -396,6 +405,18 @@ class _Dask:
     def as_completed(self, futures):
         from distributed import as_completed
         return as_completed(futures)
+
+    def wait_any(self, futures):
+        from distributed import wait
+        return wait(list(futures), return_when="FIRST_COMPLETED").done
+
+    @property
+    def window(self):
+        try:
+            n = sum(self.client.nthreads().values())
+        except Exception:
+            n = 0
+        return 2 * max(n, 4) + 2
 
     def result(self, f):
         return f.result()
@@ -586,42 +607,53 @@ def _run_locked(campaign, store, scheduler, workers, resume, bar, on_chunk, repo
         import pyarrow as pa
         blas = single_threaded_blas().__enter__()
         ex = None
-        futures = []
+        pending = set()
         try:
             ex = _executor(scheduler, workers)
             t_start = time.perf_counter() - t1
             label = ex.label
             bar.stage(f"campaign [{label}]", campaign.samples, done_samples)
-            for k in todo:
-                r = campaign.chunk_range(k)
-                idx = np.arange(r.start, r.stop, dtype=np.int64)
-                values, seeds = campaign.draws(idx)         # pure function of the indices
-                futures.append(ex.submit(k, run_chunk, campaign.cases, names, values, seeds,
-                                         idx, reqs))
-            for f in ex.as_completed(futures):
-                k = f.chunk
-                try:
-                    cols = ex.result(f)
-                except Exception as exc:
-                    raise CampaignError(f"chunk {k} (samples {campaign.chunk_range(k).start}.."
-                                        f"{campaign.chunk_range(k).stop - 1}) failed: "
-                                        f"{type(exc).__name__}: {exc}; the finished chunks are "
-                                        f"saved, finish with --resume") from exc
-                code = cols.pop(CODE_KEY, None)
-                if code != fingerprint:
-                    raise CampaignError(
-                        f"chunk {k} ran on a worker with other flexslew code (sources sha256 "
-                        f"{str(code)[:12]}..., this process {fingerprint[:12]}...): rows would "
-                        f"not be reproducible; install the same flexslew on every worker")
-                store.write_chunk(k, pa.table(cols, schema=schema), cid)
-                n = len(campaign.chunk_range(k))
-                done_samples += n
-                bar.advance(n)
-                if on_chunk is not None:
-                    on_chunk(k, done_samples)
+            # a bounded window of chunks in flight: draws are made as chunks are submitted,
+            # so memory stays bounded and the first rows arrive at once, whatever the size
+            queue = list(reversed(todo))
+            pending = set()
+            window = ex.window
+            while queue or pending:
+                while queue and len(pending) < window:
+                    k = queue.pop()
+                    r = campaign.chunk_range(k)
+                    idx = np.arange(r.start, r.stop, dtype=np.int64)
+                    values, seeds = campaign.draws(idx)     # pure function of the indices
+                    f = ex.submit(k, run_chunk, campaign.cases, names, values, seeds, idx,
+                                  reqs)
+                    pending.add(f)
+                for f in sorted(ex.wait_any(pending), key=lambda f: f.chunk):
+                    pending.discard(f)
+                    k = f.chunk
+                    try:
+                        cols = ex.result(f)
+                    except Exception as exc:
+                        raise CampaignError(
+                            f"chunk {k} (samples {campaign.chunk_range(k).start}.."
+                            f"{campaign.chunk_range(k).stop - 1}) failed: "
+                            f"{type(exc).__name__}: {exc}; the finished chunks are saved, "
+                            f"finish with --resume") from exc
+                    code = cols.pop(CODE_KEY, None)
+                    if code != fingerprint:
+                        raise CampaignError(
+                            f"chunk {k} ran on a worker with other flexslew code (sources "
+                            f"sha256 {str(code)[:12]}..., this process {fingerprint[:12]}...): "
+                            f"rows would not be reproducible; install the same flexslew on "
+                            f"every worker")
+                    store.write_chunk(k, pa.table(cols, schema=schema), cid)
+                    n = len(campaign.chunk_range(k))
+                    done_samples += n
+                    bar.advance(n)
+                    if on_chunk is not None:
+                        on_chunk(k, done_samples)
         except BaseException:
             if ex is not None:
-                ex.cancel([f for f in futures if not f.done()])
+                ex.cancel([f for f in pending if not f.done()])
             raise
         finally:
             if ex is not None:
