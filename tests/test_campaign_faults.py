@@ -600,3 +600,17 @@ def test_partial_errors_are_reported_and_exit_zero(tmp_path, capsys, monkeypatch
     n_err = sum(r["error"] is not None for r in t)
     assert 0 < n_err < len(t)                 # both kinds of rows (seed 1 draws both)
     assert code == 0 and f"warning: {n_err} of {len(t)} runs" in err, err
+
+
+def test_edited_results_parquet_is_not_trusted(ref, tmp_path):
+    # replay compares with a row only from a results.parquet whose checksum holds; --resume
+    # rebuilds it from the verified chunks
+    out = tmp_path / "c"
+    shutil.copytree(ref[0], out)
+    _edit_float(out / "results.parquet")
+    with pytest.raises(CampaignError, match="results.parquet: its rows do not match"):
+        read_results(out)
+    assert replay(out, 1, figure=False)["identical"] is None
+    run_campaign(small(), out, resume=True, workers=1, report=False)
+    assert_same(out, ref[1])
+    assert replay(out, 1, figure=False)["identical"] is True

@@ -30,7 +30,7 @@ def load_cases(names) -> tuple:
     from pathlib import Path
 
     from .. import scenario as _scenario
-    from ..errors import CampaignError
+    from ..errors import CampaignError, FlexslewError
 
     if not hasattr(_scenario, "load_scenario"):
         raise CampaignError("the scenario loader (flexslew.scenario.load_scenario) is not "
@@ -39,7 +39,13 @@ def load_cases(names) -> tuple:
     cases = []
     table = None
     for i, name in enumerate(names):
-        sc = _scenario.load_scenario(name)
+        try:
+            sc = _scenario.load_scenario(name)
+        except FlexslewError:
+            raise
+        except ValueError as exc:        # e.g. a 5000-digit integer: tomllib's int() limit
+            raise CampaignError(f"{name}: cannot be read as a scenario (not valid TOML: "
+                                f"{str(exc)[:120]}); fix the file") from None
         run = sc.build()
         label = Path(name).stem if str(name).endswith(".toml") else str(name)
         cases.append((str(label), run))

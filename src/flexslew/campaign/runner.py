@@ -581,7 +581,11 @@ def run_campaign(campaign, out, *, scheduler=None, workers=None, resume=False,
         bar.stage("checking draws", campaign.samples)
         campaign.validate(progress=bar.advance, keep=False)   # before any work or directory
         t_draw = time.perf_counter() - t0
-        store = Store(out)
+        # the manifest must rebuild this campaign exactly (replay and resume rely on it):
+        # checked before the directory is made
+        from .manifest import campaign_from_manifest
+        campaign_from_manifest(campaign.manifest(), "campaign.json (to be written)")
+        store = Store(out, create=not resume)       # --resume needs the directory
         with store.dir.lock("flexslew campaign" + (" --resume" if resume else "")):
             return _run_locked(campaign, store, scheduler, workers, resume, bar, on_chunk,
                                report, log, t0, t_draw)

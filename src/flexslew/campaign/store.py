@@ -163,8 +163,6 @@ class Store:
         self.results                    # a symlink or file named results/ is refused here
         self.figures()                  # and figures/ likewise, before any work
         if st is None:
-            # the manifest must rebuild this campaign exactly (replay and resume rely on it)
-            campaign_from_manifest(manifest, f"{self.root / MANIFEST} (about to be written)")
             self.dir.write_text(MANIFEST, json.dumps(manifest, indent=2) + "\n")
         return manifest
 
@@ -312,6 +310,13 @@ class Store:
         except Exception as exc:
             raise CampaignError(f"{self.root / RESULTS}: is not a readable Parquet file "
                                 f"({exc}); finish the campaign again with --resume") from None
+        meta = {k.decode("utf-8", "replace"): v.decode("utf-8", "replace")
+                for k, v in (t.schema.metadata or {}).items()}
+        rows = t.replace_schema_metadata(None)
+        if meta.get("flexslew.rows_sha256") != rows_sha256(rows):
+            raise CampaignError(f"{self.root / RESULTS}: its rows do not match their SHA-256 "
+                                f"(edited, damaged or not written by flexslew); rebuild it from "
+                                f"the chunk files with --resume")
         return t
 
 
