@@ -16,6 +16,7 @@ import os
 import shutil
 import signal
 import socket
+import struct
 import subprocess
 import sys
 import textwrap
@@ -462,6 +463,8 @@ def _server(behaviour):
             conns.append(c)
             if behaviour == "http":
                 c.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n")
+            elif behaviour == "stall":       # a Dask-framed handshake cut one byte short
+                c.sendall(struct.pack("<QQQ", 58, 1, 42) + b"x" * 41)
 
     threading.Thread(target=loop, daemon=True).start()
     return srv, conns, f"tcp://127.0.0.1:{srv.getsockname()[1]}"
@@ -502,6 +505,12 @@ def test_http_server_is_not_a_scheduler(tmp_path):
             probe_scheduler(f"tcp://127.0.0.1:{httpd.server_address[1]}", timeout=1.0)
     finally:
         httpd.shutdown()
+    srv, conns, addr = _server("stall")
+    try:
+        with pytest.raises(CampaignError, match="did not send a Dask handshake"):
+            probe_scheduler(addr, timeout=1.0)
+    finally:
+        srv.close()
     with socket.socket() as s:                     # a closed port: refused at once
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]

@@ -315,16 +315,18 @@ def parse_scheduler(address) -> tuple:
 def probe_scheduler(address, timeout: float = CONNECT_TIMEOUT_S) -> None:
     """Check, within ``timeout`` seconds, that a Dask scheduler answers at ``address``.
 
-    A Dask peer sends its handshake (a small frame count and frame lengths as little-endian
-    uint64) as soon as a connection opens, before reading anything. Something else on the
-    port (an HTTP server, which waits for a request; a silent socket; a banner of text) is
-    refused here, before the Dask client reads a length from it.
+    A Dask peer sends its handshake as soon as a connection opens, before reading anything:
+    one message framed as ``total length, frame count, frame lengths`` (little-endian uint64)
+    and the frames. The probe reads that message and checks the framing adds up. Something
+    else on the port (an HTTP server, which waits for a request; a silent socket; a text
+    banner) is refused here, before the Dask client would read a length from it.
     """
     import socket
     import struct
 
     host, port = parse_scheduler(address)
     deadline = time.monotonic() + timeout
+    hint = "check the port (8786 by default; 8787 is the dashboard)"
     try:
         sock = socket.create_connection((host, port), timeout=timeout)
     except socket.timeout:
@@ -334,15 +336,16 @@ def probe_scheduler(address, timeout: float = CONNECT_TIMEOUT_S) -> None:
         raise CampaignError(f"--scheduler {address}: cannot connect ({exc.strerror or exc}); "
                             f"start one with 'dask scheduler' and 'dask worker "
                             f"{address}'") from None
-    try:
+
+    def read(n):
         got = b""
-        while len(got) < 16:
+        while len(got) < n:
             left = deadline - time.monotonic()
             if left <= 0:
                 break
             sock.settimeout(left)
             try:
-                b = sock.recv(16 - len(got))
+                b = sock.recv(n - len(got))
             except socket.timeout:
                 break
             except OSError as exc:
@@ -352,18 +355,60 @@ def probe_scheduler(address, timeout: float = CONNECT_TIMEOUT_S) -> None:
             if not b:
                 break
             got += b
+        return got
+
+    try:
+        head = read(8)
+        if len(head) < 8:
+            raise CampaignError(
+                f"--scheduler {address}: the port accepts connections but did not answer like "
+                f"a Dask scheduler within {timeout:g} s (received {len(head)} bytes); {hint}")
+        (total,) = struct.unpack("<Q", head)
+        if not 16 <= total <= (1 << 20):
+            raise CampaignError(f"--scheduler {address}: the service on this port is not a "
+                                f"Dask scheduler (it sent {head!r}); {hint}")
+        body = read(total)
+        ok = len(body) == total
+        if ok:
+            (n,) = struct.unpack_from("<Q", body)
+            ok = 1 <= n <= 64 and 8 + 8 * n <= total
+            if ok:
+                lengths = struct.unpack_from(f"<{n}Q", body, 8)
+                ok = 8 + 8 * n + sum(lengths) == total
+        if not ok:
+            raise CampaignError(f"--scheduler {address}: the service on this port did not send "
+                                f"a Dask handshake within {timeout:g} s (it sent "
+                                f"{(head + body)[:24]!r}...); {hint}")
     finally:
         sock.close()
-    if len(got) < 16:
-        raise CampaignError(
-            f"--scheduler {address}: the port accepts connections but did not answer like a "
-            f"Dask scheduler within {timeout:g} s (received {len(got)} bytes); check the port "
-            f"(8786 by default; 8787 is the dashboard)")
-    n_frames, first = struct.unpack("<QQ", got)
-    if not 1 <= n_frames <= 64 or first > (1 << 30):
-        raise CampaignError(
-            f"--scheduler {address}: the service on this port is not a Dask scheduler (it "
-            f"sent {got[:16]!r}); check the port (8786 by default; 8787 is the dashboard)")
+
+
+def _connect(Client, address):
+    """``Client(address)`` within the connect timeout (plus slack), in a helper thread so that
+    a peer that stalls the handshake cannot hold the campaign; any failure is a CampaignError."""
+    import threading
+
+    box = {}
+
+    def attempt():
+        try:
+            box["client"] = Client(address, timeout=f"{CONNECT_TIMEOUT_S:g}s")
+        except BaseException as exc:      # noqa: BLE001 - reported below, whatever it is
+            box["error"] = exc
+
+    t = threading.Thread(target=attempt, name="flexslew-dask-connect", daemon=True)
+    t.start()
+    t.join(CONNECT_TIMEOUT_S + 5.0)
+    if t.is_alive():
+        raise CampaignError(f"--scheduler {address}: the Dask handshake did not complete within "
+                            f"{CONNECT_TIMEOUT_S + 5:g} s; check that a Dask scheduler of the "
+                            f"same version listens there")
+    if "error" in box:
+        exc = box["error"]
+        raise CampaignError(f"--scheduler {address}: cannot connect ({type(exc).__name__}: "
+                            f"{str(exc)[:200]}); is a Dask scheduler listening there? Start one "
+                            f"with 'dask scheduler' and 'dask worker {address}'") from None
+    return box["client"]
 
 
 class _Dask:
@@ -381,6 +426,11 @@ class _Dask:
             self.client, self.own_client = address, False
             self.label = f"Dask client {address.scheduler.address}"
         elif address == "local":
+            limit = max(4 * (os.cpu_count() or 1), 8)
+            if workers is not None and workers > limit:
+                raise CampaignError(f"--workers {workers}: a LocalCluster starts one process "
+                                    f"per worker; give at most {limit} (4 per core) here, or "
+                                    f"use a real cluster for more")
             self.cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
                                         threads_per_worker=1, processes=True, host="127.0.0.1",
                                         dashboard_address=None, silence_logs=40)
@@ -388,11 +438,7 @@ class _Dask:
             self.label = f"Dask LocalCluster ({len(self.cluster.workers)} workers)"
         else:
             probe_scheduler(address)
-            try:
-                self.client = Client(address, timeout=f"{CONNECT_TIMEOUT_S:g}s")
-            except (OSError, TimeoutError) as exc:
-                raise CampaignError(f"--scheduler {address}: cannot connect ({exc}); start one "
-                                    f"with 'dask scheduler' and 'dask worker {address}'") from None
+            self.client = _connect(Client, address)
             self.label = f"Dask cluster {address}"
         self.token = os.urandom(4).hex()
 

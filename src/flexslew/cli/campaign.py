@@ -63,18 +63,20 @@ def run(
                                    help="Samples per chunk (one batch call; default: the [campaign] table's, else 32)."),
     duration: float = typer.Option(None, "--duration", help="Override every case's simulated "
                                                             "time, s (quick trials)."),
-    json_out: bool = typer.Option(False, "--json", help="Print summary.json to stdout; no "
-                                                        "progress bar."),
+    json_out: bool = typer.Option(False, "--json", help="Print summary.json to stdout (the "
+                                                        "progress bar only on a terminal)."),
 ):
     """Run a Monte Carlo campaign of SCENARIO over its \\[campaign] dispersions (default: the
     paper's bound, Eq. 47: omega_i^2 uniform in [0.6, 1.4] omega_im^2 for modes 1, 2).
 
     Writes DIR/campaign.json, DIR/results/chunk-*.parquet, DIR/results.parquet,
-    DIR/summary.json, DIR/summary.html and DIR/figures/.
+    DIR/summary.json, DIR/summary.html and DIR/figures/ (docs/campaign.md). Exit status 2 with
+    an error: line for bad input, or when every run of a case ended in an error.
 
     Example: flexslew campaign vsofc-sc-is --samples 1000 --out mc
     """
     import math
+    import sys
     from dataclasses import replace
 
     from flexslew.campaign import Campaign, load_cases, run_campaign
@@ -117,7 +119,7 @@ def run(
 
     try:
         res = run_campaign(camp, out, scheduler=scheduler, workers=workers, resume=resume,
-                           progress=not json_out, log=log)
+                           progress=not json_out or sys.stderr.isatty(), log=log)
     except KeyboardInterrupt:
         typer.secho(f"interrupted: the finished chunks are in {out}/results; finish with "
                     f"the same command and --resume", err=True, fg="yellow")
