@@ -286,6 +286,7 @@ def _edit_float(path):
     ("edited-float", "do not match their SHA-256"),
     ("foreign-parquet", "no flexslew chunk metadata"),
     ("symlink", "symbolic link"),
+    ("huge", "more than this chunk's rows can take"),
 ])
 def test_bad_chunk_is_rerun(ref, tmp_path, sentinel, fault, why):
     out = copy_partial(ref[0], tmp_path / "c")
@@ -308,6 +309,9 @@ def test_bad_chunk_is_rerun(ref, tmp_path, sentinel, fault, why):
     elif fault == "symlink":
         chunk.unlink()
         chunk.symlink_to(victim)
+    elif fault == "huge":                          # 1 GB (sparse): never read into memory
+        with open(chunk, "r+b") as fh:
+            fh.truncate(1 << 30)
     notes = []
     res = run_campaign(small(), out, resume=True, workers=1, report=False, log=notes.append)
     assert res.chunks_run == 1 and res.chunks_reused == 3
@@ -350,7 +354,7 @@ def test_chunk_metadata_is_recorded(ref):
 # --- the manifest -------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("damage", ["truncated", "empty", "foreign", "edited", "symlink",
-                                    "code-in-controller"])
+                                    "code-in-controller", "huge"])
 def test_damaged_manifest_is_refused(ref, tmp_path, sentinel, damage):
     out = copy_partial(ref[0], tmp_path / "c")
     man = out / "campaign.json"
@@ -366,6 +370,9 @@ def test_damaged_manifest_is_refused(ref, tmp_path, sentinel, damage):
     elif damage == "symlink":
         man.unlink()
         man.symlink_to(sentinel[1])
+    elif damage == "huge":                          # 1 GB (sparse): refused unread
+        with open(man, "r+b") as fh:
+            fh.truncate(1 << 30)
     elif damage == "code-in-controller":
         # a forged manifest (its id recomputed) naming a callable instead of a controller
         from flexslew.campaign.manifest import campaign_id

@@ -32,6 +32,8 @@ __all__ = ["Store", "schema_for", "read_results", "rows_sha256", "CHUNK_META"]
 _CHUNK_RE = re.compile(r"^chunk-(\d{6})\.parquet$")
 _TMP_RE = re.compile(r"^\.(chunk-\d{6}\.parquet|results\.parquet)\..+\.tmp$")
 MANIFEST = "campaign.json"
+#: A manifest larger than this is refused unread (a real one is a few kB per case).
+MAX_MANIFEST_BYTES = 16 << 20
 RESULTS = "results.parquet"
 #: Keys of a chunk file's Parquet key-value metadata.
 CHUNK_META = ("flexslew.campaign_id", "flexslew.chunk", "flexslew.rows_sha256")
@@ -176,6 +178,10 @@ class Store:
             raise CampaignError(f"{src}: is {_kind(st)}, not a file; flexslew does not follow "
                                 f"links inside a campaign directory; rerun the campaign without "
                                 f"--resume into a new --out")
+        if st.st_size > MAX_MANIFEST_BYTES:
+            raise CampaignError(f"{src}: {st.st_size:,} bytes, more than a campaign manifest "
+                                f"can be ({MAX_MANIFEST_BYTES:,}); not a flexslew manifest; "
+                                f"rerun the campaign without --resume into a new --out")
         try:
             text = self.dir.read_text(MANIFEST)
         except OutputError as exc:
@@ -211,6 +217,11 @@ class Store:
         st = self.results._entry(name)
         if _kind(st) != "a file":
             return None, f"is {_kind(st)}"
+        samples, cases, schema = expected
+        limit = len(samples) * len(cases) * (8 * len(schema) + 4096) + (4 << 20)
+        if st.st_size > limit:
+            return None, (f"is {st.st_size:,} bytes, more than this chunk's rows can take "
+                          f"({limit:,}); not a chunk of this campaign")
         try:
             data = self.results.read_bytes(name)
         except OutputError as exc:
@@ -230,7 +241,6 @@ class Store:
         if meta[CHUNK_META[1]] != str(k):
             return None, (f"holds chunk {meta[CHUNK_META[1]][:20]}, not chunk {k} (copied over "
                           f"another chunk?)")
-        samples, cases, schema = expected
         table = table.replace_schema_metadata(None)
         if not table.schema.equals(schema):
             return None, "has other columns than this campaign's"
