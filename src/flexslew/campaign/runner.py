@@ -565,7 +565,7 @@ def _memory_limit() -> int:
 
 
 def _gb(n) -> str:
-    return f"{n / 1e9:,.3g} GB" if n < 1e15 else f"{n / 1e12:,.3g} TB"
+    return f"{n / 1e9:,.3g} GB" if n < 1e12 else f"{n / 1e12:,.3g} TB"
 
 
 def check_resources(campaign, workers=None) -> None:
