@@ -29,7 +29,9 @@ MAX_SAMPLES = 10 ** 10
 MAX_CHUNK_SIZE = 100_000
 MAX_SEED = 2 ** 63 - 1
 _HINTS = {"seed": "the campaign seed is an integer in [0, 2^63)",
-          "samples": f"give a sample count in 1..{MAX_SAMPLES:,}",
+          "samples": f"give a sample count in 1..{MAX_SAMPLES:,} (each row of the results "
+                     f"takes about 200 bytes of memory per case: 10^10 samples would need "
+                     f"2 TB)",
           "chunk_size": f"give samples per chunk in 1..{MAX_CHUNK_SIZE:,} (a chunk is one "
                         f"batch call held in a worker's memory)"}
 _LIMITS = {"seed": (0, MAX_SEED), "samples": (1, MAX_SAMPLES), "chunk_size": (1, MAX_CHUNK_SIZE)}

@@ -89,7 +89,8 @@ def run(
 
     # every number and address is checked where it enters, before any file is read
     if samples is not None:
-        samples = check_count("--samples", samples, 1, MAX_SAMPLES)
+        samples = check_count("--samples", samples, 1, MAX_SAMPLES,
+                              hint="each result row takes about 200 bytes of memory per case")
     if seed is not None:
         seed = check_count("--seed", seed, 0, MAX_SEED)
     if chunk_size is not None:
