@@ -26,9 +26,10 @@ from dataclasses import MISSING, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
+import numpy as np
+
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError
 
-from .actuator import Actuator, Sensors
 from .controllers import VSOFC, PIDAntiWindup
 from .disturbance import KINDS as DISTURBANCE_KINDS
 from .disturbance import Disturbance
@@ -36,6 +37,8 @@ from .errors import FlexslewError, ScenarioError
 from .model import FlexibleSpacecraft
 from .reference import ReferenceModel
 from .uncertainty import Uncertainty
+from ._validate import _short
+from .actuator import Actuator, Sensors
 
 __all__ = ["RunSpec", "Scenario", "load_scenario", "list_scenarios", "scenario_names",
            "scenario_path", "shipped_text", "dumps_toml", "PAPER_CASES", "DESIGN_MODES"]
@@ -91,7 +94,16 @@ _REF_TARGET_DEG = round(math.degrees(_default(ReferenceModel, "target")), 10)
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+    # strict: no "false" -> True, no 1 -> true, no "0.5" -> 0.5, no bool as a number;
+    # allow_inf_nan=False: every float of a scenario is finite (TOML has nan and inf literals).
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True, allow_inf_nan=False)
+
+
+#: Largest slew a scenario may ask for, deg (ten turns; beyond, the angle errors lose their
+#: meaning long before they overflow).
+MAX_TARGET_DEG = 3600.0
+#: TOML 1.0 integers are 64-bit signed; a longer one is refused (not rounded, not wrapped).
+INT64 = (-2**63, 2**63 - 1)
 
 
 FloatOrList = Union[float, list[float]]
@@ -126,7 +138,9 @@ class NominalSection(_Section):
 class ReferenceSection(_Section):
     """``[reference]``: the reference model (SPEC Sec. 3)."""
 
-    target_deg: float = Field(_REF_TARGET_DEG, description="slew angle, deg (paper: 60)")
+    target_deg: float = Field(_REF_TARGET_DEG, ge=-MAX_TARGET_DEG, le=MAX_TARGET_DEG,
+                              description="slew angle, deg (paper: 60), non-zero, at most "
+                              "ten turns either way")
     bandwidth: float = Field(_default(ReferenceModel, "bandwidth"), gt=0,
                              description="natural frequency of the reference law, rad/s")
     damping: float = Field(_default(ReferenceModel, "damping"), gt=0,
@@ -297,7 +311,8 @@ class Scenario(_Section):
     description: str = Field("", description="one line, shown by `flexslew scenarios`")
     dt_s: float = Field(1e-3, gt=0, description="controller sample period, s (paper: 1 kHz)")
     duration_s: float = Field(60.0, gt=0, description="simulated time, s (a multiple of dt_s)")
-    seed: int = Field(0, ge=0, description="seed of every random draw (disturbance, noise)")
+    seed: int = Field(0, ge=0, le=INT64[1], description="seed of every random draw "
+                      "(disturbance, noise), 0 .. 2^63 - 1")
     plant: PlantSection = Field(default_factory=PlantSection)
     nominal: NominalSection = Field(default_factory=NominalSection)
     reference: ReferenceSection = Field(default_factory=ReferenceSection)
@@ -333,7 +348,7 @@ class Scenario(_Section):
         if not isinstance(data, dict):
             raise ScenarioError(f"{source}: a scenario must be a TOML table, got "
                                 f"{type(data).__name__}")
-        problems = _unknown_keys(data)
+        problems = _unknown_keys(data) or _big_ints(data)
         if not problems:
             try:
                 sc = cls.model_validate(data)
@@ -356,12 +371,17 @@ class Scenario(_Section):
         return Scenario.from_dict(data, source=self.source, name=self.name)
 
     def _check(self):
-        """Cross-key checks and the library constructors' own validation, with key paths."""
+        """Cross-key checks and the library constructors' own validation, with key paths.
+
+        Everything a run builds from the scenario is built (or dry-run on a few samples) here,
+        so that a value the library cannot use is refused at load with its key path, not in
+        the middle of a run: the plant and the true plant are discretised at ``dt_s``, the
+        shaper is realised on the grid, the reference law is evaluated, the disturbance's hold
+        is checked against the grid.
+        """
         src = self.source
-        try:
+        with _section(src, "plant", _PLANT_KEYS):
             plant = _build_plant(self.plant)
-        except FlexslewError as exc:
-            raise _error(src, [("plant", str(exc))]) from None
         n = plant.n_modes
         if self.nominal.design_modes > n:
             raise _error(src, [("nominal.design_modes", f"= {self.nominal.design_modes}: the "
@@ -375,24 +395,60 @@ class Scenario(_Section):
             if isinstance(v, list) and len(v) not in (1, n):
                 raise _error(src, [(f"uncertainty.{key}", f"has {len(v)} entries; give one "
                                     f"number or one per mode ({n})")])
+        dt, duration = float(self.dt_s), float(self.duration_s)
+        steps = duration / dt
+        if not (math.isfinite(steps) and steps >= 0.5 and abs(round(steps) * dt - duration) <= 1e-9 * max(1.0, duration)):
+            k = max(1, round(steps)) if math.isfinite(steps) else 1
+            raise _error(src, [("duration_s", f"not a multiple of dt_s = {dt!r} "
+                                f"(duration_s = {duration!r}); choose duration_s = {k * dt:g} "
+                                f"or another dt_s")])
+        from .engine import steps_for
+        with _section(src, "duration_s", {}):
+            steps = steps_for(duration, dt)
+        hold = self.disturbance.hold_s
+        if hold is not None:
+            per = round(hold / dt)
+            if per < 1 or abs(per * dt - hold) > 1e-9 * max(hold, dt):
+                raise _error(src, [("disturbance.hold_s", f"= {hold!r}: must be a positive "
+                                    f"multiple of dt_s = {dt!r} (each draw is held a whole "
+                                    f"number of samples)")])
+            if per > steps:
+                raise _error(src, [("disturbance.hold_s", f"= {hold!r}: longer than the run "
+                                    f"(duration_s = {duration!r}); at most duration_s (one "
+                                    f"draw for the whole run)")])
+        nyquist = math.pi / dt
+        for path, w in (("uncertainty.input_gain_frequency_rad_s",
+                         self.uncertainty.input_gain_frequency_rad_s),
+                        ("disturbance.frequency_rad_s", self.disturbance.frequency_rad_s)):
+            if w >= nyquist:
+                raise _error(src, [(path, f"= {w!r}: at or above the Nyquist frequency "
+                                    f"pi / dt_s = {nyquist:.6g} rad/s of the sampled run; a "
+                                    f"faster sinusoid is aliased, not simulated")])
+        from .discretise import modal_zoh
+        with _section(src, "plant", _PLANT_KEYS):
+            modal_zoh(plant, dt)
+        with _section(src, "uncertainty", _UNCERTAINTY_KEYS):
+            modal_zoh(self.uncertainty.build().true_plant(plant), dt)
         self._plant = plant
         try:
-            self._shaper = _build_shaper(self.shaper, plant, self.nominal.design_modes)
+            self._shaper = _build_shaper(self.shaper, plant, self.nominal.design_modes, dt)
         except _KeyProblem as exc:
             raise _error(src, [exc.args]) from None
-        for key in ("controller", "actuator", "disturbance", "uncertainty", "sensors"):
-            try:
+        keys = {"actuator": _ACTUATOR_KEYS, "disturbance": _DISTURBANCE_KEYS,
+                "uncertainty": _UNCERTAINTY_KEYS, "sensors": _SENSOR_KEYS, "controller": {}}
+        for key, names in keys.items():
+            with _section(src, key, names):
                 getattr(self, key).build()
-            except FlexslewError as exc:
-                raise _error(src, [(key, str(exc))]) from None
-        try:
-            self._reference()
-            from .engine import steps_for
-            steps_for(self.duration_s, self.dt_s)
-            self.uncertainty.build().true_plant(plant)
-        except FlexslewError as exc:
-            raise _error(src, [("duration_s" if "multiple of dt" in str(exc) else "scenario",
-                                str(exc))]) from None
+        with _section(src, "reference", _REFERENCE_KEYS):
+            ref = self._reference()
+            tr = ref.trajectory(plant, np.ones(3), dt)
+            kp, kd = ref.gains(plant)
+            bad = [k for k, v in (("kp", kp), ("kd", kd)) if not math.isfinite(v)]
+            bad += [k for k, v in tr.items() if not np.all(np.isfinite(v))]
+            if bad:
+                raise ScenarioError(f"the reference law is not finite ({', '.join(bad)}): "
+                                    f"bandwidth, damping, kp or kd is too large for dt_s = "
+                                    f"{dt!r}; use a reference slower than the sample rate")
 
     # -- library objects --------------------------------------------------------------------
     @property
@@ -448,6 +504,80 @@ class _KeyProblem(Exception):
     """(key path, reason) of a problem found after pydantic validation."""
 
 
+# The library's argument names -> the scenario's keys, per section: a library error
+# "hold = 0.3: must be ..." becomes "disturbance.hold_s = 0.3: must be ...".
+_PLANT_KEYS = {"damping": "damping", "J": "J", "coupling": "coupling",
+               "frequencies": "frequencies", "n_modes": "n_modes"}
+_REFERENCE_KEYS = {"target": "target_deg", "target_deg": "target_deg",
+                   "bandwidth": "bandwidth", "damping": "damping", "n_modes": "n_modes",
+                   "kp": "kp", "kd": "kd", "rigid": "rigid"}
+_ACTUATOR_KEYS = {"torque_limit": "torque_limit_Nm", "u_min": "u_min_Nm", "lag": "lag_s",
+                  "rate_limit": "rate_limit_Nm_s"}
+_DISTURBANCE_KEYS = {"kind": "kind", "amplitude": "amplitude_Nm", "hold": "hold_s",
+                     "frequency": "frequency_rad_s", "phase": "phase_rad"}
+_UNCERTAINTY_KEYS = {"frequency_scale": "frequency_scale", "damping_scale": "damping_scale",
+                     "damping": "damping_scale", "J_scale": "J_scale",
+                     "coupling_scale": "coupling_scale", "input_gain": "input_gain",
+                     "input_gain_amplitude": "input_gain_amplitude",
+                     "input_gain_frequency": "input_gain_frequency_rad_s"}
+_SENSOR_KEYS = {"theta_noise": "theta_noise_rad", "rate_noise": "rate_noise_rad_s"}
+_LEAD = re.compile(r"^(?:disturbance )?([A-Za-z_][A-Za-z0-9_]*)(\[\d+\])?(?= =|:| must| is| has)")
+
+
+class _section:
+    """``with _section(src, "actuator", names):`` turns what the library raises while
+    building a section into a ``ScenarioError`` naming the file and the key path.
+
+    A ``FlexslewError`` whose message starts with a library argument (``hold = ...``) is
+    re-keyed to the scenario's key (``disturbance.hold_s = ...``); any other is reported at
+    the section. An arithmetic error (``OverflowError``, ``ZeroDivisionError``,
+    ``FloatingPointError``) from values that passed the schema is an input problem too (a
+    number too large for the library's arithmetic) and is reported the same way; every other
+    exception is a bug and propagates.
+    """
+
+    def __init__(self, source, key, names):
+        self.source, self.key, self.names = source, key, names
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, exc, tb):
+        if exc is None or not isinstance(exc, (FlexslewError, ArithmeticError)):
+            return False
+        if isinstance(exc, ScenarioError) and str(exc).startswith(f"{self.source}: "):
+            return False                               # already keyed
+        if isinstance(exc, FlexslewError):
+            msg = str(exc)
+            m = _LEAD.match(msg)
+            if m and m.group(1) in self.names:
+                path = f"{self.key}.{self.names[m.group(1)]}{m.group(2) or ''}"
+                rest = msg[m.end():]
+                if rest.startswith((":", " =")):
+                    rest = rest[1:].lstrip() if rest.startswith(":") else rest.lstrip()
+                    raise _error(self.source, [(path, rest)]) from None
+                msg = self.names[m.group(1)] + (m.group(2) or "") + rest
+            raise _error(self.source, [(self.key, msg)]) from None
+        raise _error(self.source, [(self.key, f"a value is too large for the arithmetic "
+                                    f"({type(exc).__name__}: {exc}); use physically sized "
+                                    f"values")]) from None
+
+
+def _big_ints(data, path="") -> list[tuple[str, str]]:
+    """Integers outside TOML's 64-bit range, anywhere (tomllib reads them; TOML 1.0 says a
+    parser must refuse what it cannot represent losslessly)."""
+    out = []
+    items = data.items() if isinstance(data, dict) else enumerate(data)
+    for k, v in items:
+        p = f"{path}[{k}]" if isinstance(k, int) else (f"{path}.{k}" if path else str(k))
+        if isinstance(v, int) and not isinstance(v, bool) and not INT64[0] <= v <= INT64[1]:
+            out.append((p, f"= {_short(v)}: outside the 64-bit integer range of TOML "
+                           f"(-2^63 .. 2^63 - 1)"))
+        elif isinstance(v, (dict, list)):
+            out += _big_ints(v, p)
+    return out
+
+
 # --------------------------------------------------------------------------------------------
 # Building the plant and the shaper
 # --------------------------------------------------------------------------------------------
@@ -488,22 +618,50 @@ def _design_mode_specs(plant: FlexibleSpacecraft, n: int) -> list[str]:
     return specs
 
 
-def _build_shaper(s: ShaperSection, plant: FlexibleSpacecraft, design_modes: int):
+def _build_shaper(s: ShaperSection, plant: FlexibleSpacecraft, design_modes: int,
+                  dt: float | None = None):
+    """The shaper, designed and (with ``dt``) realised on the sample grid once, so that a
+    shaper the run cannot realise is refused at load with its key path."""
     from .shaping import parse
-    from .errors import ShaperError
     if s.modes == "none":
         return None
     if s.modes == DESIGN_MODES:
-        return parse(_design_mode_specs(plant, design_modes), vtol=s.vtol)
+        with _keyed("shaper.modes"):
+            sh = parse(_design_mode_specs(plant, design_modes), vtol=s.vtol)
+            if dt is not None:
+                sh.on_grid(dt)
+        return sh
     if not s.modes:
         raise _KeyProblem("shaper.modes", 'is an empty list; give "TYPE:OMEGA[:ZETA]" strings, '
                           '"design modes" or "none"')
     for i, spec in enumerate(s.modes):
-        try:
-            parse(spec, vtol=s.vtol)
-        except ShaperError as exc:
-            raise _KeyProblem(f"shaper.modes[{i}]", str(exc)) from None
-    return parse(list(s.modes), vtol=s.vtol)
+        with _keyed(f"shaper.modes[{i}]"):
+            f = parse(spec, vtol=s.vtol)
+            if dt is not None:
+                f.on_grid(dt)
+    with _keyed("shaper.modes"):
+        sh = parse(list(s.modes), vtol=s.vtol)
+        if dt is not None:
+            sh.on_grid(dt)
+    return sh
+
+
+class _keyed:
+    """Turn a library error (or an arithmetic one) inside the block into ``_KeyProblem``."""
+
+    def __init__(self, path, prefix=""):
+        self.path, self.prefix = path, prefix
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, exc, tb):
+        if isinstance(exc, FlexslewError):
+            raise _KeyProblem(self.path, self.prefix + str(exc)) from None
+        if isinstance(exc, ArithmeticError):
+            raise _KeyProblem(self.path, f"{self.prefix}a value is too large for the "
+                              f"arithmetic ({type(exc).__name__}: {exc})") from None
+        return False
 
 
 # --------------------------------------------------------------------------------------------
@@ -537,7 +695,8 @@ def _unknown_keys(data: dict) -> list[tuple[str, str]]:
         if key == "controller":
             if not isinstance(value, dict):
                 continue
-            cls = _CONTROLLERS.get(value.get("type"))
+            t = value.get("type")
+            cls = _CONTROLLERS.get(t) if isinstance(t, str) else None
             if cls is None:
                 continue  # pydantic reports the missing/invalid type
         else:
@@ -599,10 +758,16 @@ def _describe(err: dict) -> tuple[str, str]:
 
 def _show(value) -> str:
     if isinstance(value, (dict, list)):
-        s = json.dumps(value, default=str)
+        try:
+            s = json.dumps(value, default=str)
+        except (RecursionError, ValueError):
+            s = f"<a {'table' if isinstance(value, dict) else 'array'} nested too deep>"
         return s if len(s) < 60 else s[:57] + "..."
+    if isinstance(value, int) and not isinstance(value, bool):
+        return _short(value)
     if isinstance(value, str):
-        return json.dumps(value)
+        s = json.dumps(value)
+        return s if len(s) < 80 else s[:76] + '..."'
     if isinstance(value, bool):
         return "true" if value else "false"
     return repr(value)
@@ -646,16 +811,67 @@ def scenario_path(name: str):
     if name not in names:
         near = difflib.get_close_matches(name, names, n=1)
         hint = f"did you mean {near[0]!r}? " if near else ""
-        raise ScenarioError(f"scenario {name!r}: no such shipped scenario and no such file; "
+        raise ScenarioError(f"scenario {_short(name)}: no such shipped scenario and no such file; "
                             f"{hint}shipped: {', '.join(names)} (or give a path to a .toml file)")
     return _scenario_dir() / f"{name}.toml"
 
 
+_LONG_INT = re.compile(r"[0-9_]{4000,}")
+_KEY_OF_LINE = re.compile(r"^\s*\[*\s*([^=\]]+?)\s*(?:=|\])")
+
+
+def _where(text: str, pos: int | None) -> str:
+    """`` (line N: key ...)`` of the line holding ``pos`` (for parser errors with no key)."""
+    if pos is None:
+        return ""
+    start = text.rfind("\n", 0, pos) + 1
+    line = text[start:text.find("\n", pos) if "\n" in text[pos:] else len(text)]
+    m = _KEY_OF_LINE.match(line)
+    key = f", key {m.group(1).strip().strip(chr(34) + chr(39))[:60]} =" if m else ""
+    return f" (line {text.count(chr(10), 0, start) + 1}{key})"
+
+
+def _deepest(text: str) -> int | None:
+    """Position of the first array/table opened 100 levels deep (a rough scan)."""
+    depth = 0
+    for i, ch in enumerate(text):
+        if ch in "[{":
+            depth += 1
+            if depth > 100:
+                return i
+        elif ch in "]}":
+            depth -= 1
+        elif ch == "\n":
+            depth = 0 if depth < 0 else depth
+    return None
+
+
 def _read_toml(text: str, source: str) -> dict:
+    """Parse TOML; every failure of the parser is a ``ScenarioError`` naming the file."""
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{source}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"{source}: not valid TOML for flexslew{_where(text, _deepest(text))}"
+                            f": arrays or tables nested too deeply; a scenario needs at most "
+                            f"two levels") from None
+    except ValueError as exc:        # an integer longer than Python converts (4300 digits)
+        m = _LONG_INT.search(text)
+        raise ScenarioError(f"{source}: not valid TOML for flexslew"
+                            f"{_where(text, m.start() if m else None)}: an integer literal "
+                            f"is thousands of digits long ({exc}); TOML integers are 64-bit "
+                            f"(-2^63 .. 2^63 - 1)") from None
+
+
+def _decode(data: bytes, source: str) -> str:
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise ScenarioError(f"{source}: not UTF-8 text: byte {data[exc.start]:#04x} at offset "
+                            f"{exc.start} (line {line}); TOML files are UTF-8, save it as "
+                            f"UTF-8") from None
 
 
 def load_scenario(name_or_path) -> Scenario:
@@ -664,23 +880,45 @@ def load_scenario(name_or_path) -> Scenario:
     Raises
     ------
     ScenarioError
-        The file is missing, is not TOML, or does not validate; the message names the file,
-        the key path and the reason.
+        The file is missing, unreadable, not UTF-8, not TOML, or does not validate; the message
+        names the file, the key path and the reason.
     """
-    p = Path(str(name_or_path))
-    if p.is_file():
+    text = str(name_or_path)
+    if not text or "\0" in text:
+        raise ScenarioError(f"scenario {text!r}: not a file name; give a shipped name "
+                            f"({', '.join(scenario_names())}) or a path to a .toml file")
+    p = Path(text).expanduser()
+    try:
+        is_file = p.is_file()
+        exists = is_file or p.exists()
+    except OSError as exc:               # a name too long, a loop of links, ...
+        raise ScenarioError(f"{_short(text)}: cannot read the scenario file: "
+                            f"{exc.strerror or exc}") from None
+    if is_file:
         try:
-            text = p.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ScenarioError(f"{p}: cannot read the scenario file: {exc}") from None
-        return Scenario.from_dict(_read_toml(text, str(p)), source=str(p), name=p.stem)
+            with open(p, "rb") as fh:
+                data = fh.read(_MAX_BYTES + 1)
+        except OSError as exc:
+            raise ScenarioError(f"{p}: cannot read the scenario file: {exc.strerror or exc}"
+                                ) from None
+        if len(data) > _MAX_BYTES:
+            raise ScenarioError(f"{p}: larger than {_MAX_BYTES // 1024} KiB; a scenario file "
+                                f"is a few hundred bytes of TOML: is this the right file?")
+        return Scenario.from_dict(_read_toml(_decode(data, str(p)), str(p)), source=str(p),
+                                  name=p.stem)
+    if exists:
+        raise ScenarioError(f"{p}: is not a regular file (a directory?); give a .toml file")
     if p.suffix == ".toml" or len(p.parts) > 1:
-        raise ScenarioError(f"{p}: no such scenario file; give an existing .toml path or a "
-                            f"shipped name ({', '.join(scenario_names())})")
-    f = scenario_path(str(name_or_path))
+        raise ScenarioError(f"{_short(text)}: no such scenario file; give an existing .toml "
+                            f"path or a shipped name ({', '.join(scenario_names())})")
+    f = scenario_path(text)
     source = f"{name_or_path} (shipped: flexslew/scenarios/{name_or_path}.toml)"
     return Scenario.from_dict(_read_toml(f.read_text(encoding="utf-8"), source),
                               source=source, name=str(name_or_path))
+
+
+#: Largest scenario file read (a scenario is a few hundred bytes; this refuses /dev/zero).
+_MAX_BYTES = 1 << 20
 
 
 def shipped_text(name: str) -> str:
