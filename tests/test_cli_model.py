@@ -76,4 +76,4 @@ def test_model_error_through_entry_point():
     res = subprocess.run([sys.executable, "-c", "from flexslew.cli import main; main()",
                           "model", "--modes", "6"], capture_output=True, text=True)
     assert res.returncode == 2
-    assert res.stderr.startswith("error: n_modes = 6")
+    assert res.stderr.startswith("error: --modes 6")

@@ -75,9 +75,11 @@ def test_plot(tmp_path):
 
 def test_bad_input_raises_shaper_error():
     res = runner.invoke(app, ["shaper", "zvdx:3"])
-    assert isinstance(res.exception, ShaperError) and "did you mean 'zvd'" in str(res.exception)
+    # the CLI turns the ShaperError into "error: ..." and exit status 2 (cli/__init__.py)
+    assert res.exit_code == 2 and "did you mean 'zvd'" in res.output
+    assert res.output.startswith("error: ")
     res = runner.invoke(app, ["shaper", *PAPER, "--dt", "0.2"])
-    assert isinstance(res.exception, ShaperError) and "too coarse" in str(res.exception)
+    assert res.exit_code == 2 and "too coarse" in res.output and "--dt 0.2" in res.output
 
 
 def test_error_exit_status_and_message():

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-__all__ = ["plot_result", "plot_overlay", "DEFAULT_DPI"]
+__all__ = ["plot_result", "plot_overlay", "image_formats", "check_image_name", "DEFAULT_DPI"]
 
 #: Resolution of saved figures (modest: ``flexslew reproduce`` writes a dozen of them).
 DEFAULT_DPI = 90
@@ -73,9 +73,37 @@ def _line(ax, t, y, *args, **kw):
 
 
 def _save(fig, path, dpi):
+    """Save to ``path`` when given: rendered in memory, written through
+    :class:`flexslew._outdir.OutputDir` (atomic, a planted symlink replaced, never followed;
+    OS failures and an unknown image format as ``OutputError``)."""
     if path is not None:
-        fig.savefig(path, dpi=dpi)
+        from pathlib import Path
+
+        from ._outdir import OutputDir
+        p = Path(path)
+        check_image_name(p.name, what=str(p))
+        OutputDir(p.parent, what="figure directory").write_figure(p.name, fig, dpi=dpi)
     return fig
+
+
+def image_formats() -> list[str]:
+    """The file suffixes Matplotlib can write (``png``, ``pdf``, ``svg``, ...)."""
+    from matplotlib.backend_bases import FigureCanvasBase
+    return sorted(FigureCanvasBase.get_supported_filetypes())
+
+
+def check_image_name(name: str, *, what: str) -> str:
+    """The image format of file ``name`` (its suffix), or ``OutputError`` naming ``what``."""
+    from pathlib import Path
+
+    from .errors import OutputError
+    fmt = Path(name).suffix.lstrip(".").lower()
+    formats = image_formats()
+    if fmt not in formats:
+        given = f"unknown image format {fmt!r}" if fmt else "no image format suffix"
+        raise OutputError(f"{what}: {given}; end the file name with one of "
+                          f"{', '.join('.' + f for f in formats)} (e.g. .png, .pdf, .svg)")
+    return fmt
 
 
 def plot_result(result, path=None, title: str | None = None, *, dpi: int = DEFAULT_DPI):

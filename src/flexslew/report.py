@@ -214,41 +214,37 @@ def reproduce(out=DEFAULT_OUT, *, names=PAPER_CASES, changes: dict | None = None
     ``workers``: processes drawing the figures (default: up to 2, one per core; drawing is
     most of the wall time). The simulations run in this process.
     """
-    from ._html import figure_to_data_uri
+    from ._outdir import OutputDir
     from .plotting import DEFAULT_DPI
 
     t0 = time.perf_counter()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "scenarios").mkdir(exist_ok=True)
+    # every file goes through OutputDir (no symlink inside ``out`` is followed, writes are
+    # atomic, OS errors are OutputError); checked before the runs, not after them
+    od = OutputDir(out, what="--out")
+    sub = od.subdir("scenarios")
+    out = od.path
     runs = run_cases(names, changes=changes,
                      progress=(lambda n: progress("run", n)) if progress else None)
     files = []
     for name, run in runs.items():
-        p = out / "scenarios" / f"{name}.toml"
-        p.write_text(run.scenario.resolved_toml(), encoding="utf-8")
-        files.append(p)
+        files.append(sub.write_text(f"{name}.toml", run.scenario.resolved_toml()))
     figures = []
     jobs = _figure_jobs(runs)
     for (stem, title, _), uri in zip(jobs, _render(jobs, dpi or DEFAULT_DPI, workers,
                                                     progress)):
-        p = out / f"{stem}.png"          # the same PNG bytes as the embedded figure
-        p.write_bytes(base64.b64decode(uri.split(",", 1)[1]))
-        files.append(p)
+        # the same PNG bytes as the embedded figure
+        files.append(od.write_bytes(f"{stem}.png", base64.b64decode(uri.split(",", 1)[1])))
         if stem in runs:
             runs[stem].figure_uri = uri
         else:
             figures.append((stem, title, uri))
     metrics = {k: r.metrics for k, r in runs.items()}
-    p = out / "metrics.json"
-    p.write_text(metrics_json(metrics), encoding="utf-8")
-    files.append(p)
+    files.append(od.write_text("metrics.json", metrics_json(metrics)))
     verdicts = evaluate(metrics)
     rep = Reproduction(out=out, runs=runs, verdicts=verdicts, files=files)
     rep.seconds = time.perf_counter() - t0
-    p = out / "report.html"
-    p.write_text(render_report(runs, verdicts, figures, seconds=rep.seconds), encoding="utf-8")
-    files.append(p)
+    files.append(od.write_text("report.html", render_report(runs, verdicts, figures,
+                                                            seconds=rep.seconds)))
     return rep
 
 

@@ -5,10 +5,73 @@ library, print. Heavy imports happen inside the commands so that ``flexslew --ve
 from __future__ import annotations
 
 import importlib
+import os
 
 import typer
+from typer.core import TyperGroup
+
+
+def _passthrough() -> tuple:
+    """Click's own control-flow exceptions (usage errors, exit, abort), from Click and from
+    the Click that newer Typer versions vendor (``typer._click``): these keep their meaning."""
+    out = [typer.Exit, typer.Abort]
+    mods = []
+    try:
+        import click
+        mods.append(click)
+    except ImportError:  # pragma: no cover - Typer without Click
+        pass
+    try:
+        from typer import _click
+        mods.append(_click)
+    except ImportError:
+        pass
+    for m in mods:
+        ex = m.exceptions
+        out += [getattr(ex, n) for n in ("ClickException", "Exit", "Abort") if hasattr(ex, n)]
+    return tuple(out)
+
+
+_PASSTHROUGH = _passthrough()
+
+class _Root(TyperGroup):
+    """The root command: the one place where errors become what the user sees.
+
+    Shared by the console script (:func:`main`) and by ``CliRunner.invoke(app, ...)``, so that
+    tests see exactly what users see:
+
+    * a :class:`~flexslew.errors.FlexslewError` (bad input: a scenario, an option, an output
+      path) prints ``error: <message>`` on stderr and exits with status 2;
+    * any other exception is a bug in flexslew: it prints one line, ``error: internal error
+      (TYPE: message); please report it ...``, and exits with status 1 (set
+      ``FLEXSLEW_TRACEBACK=1`` to get the traceback instead). The test suites
+      (tests/test_fuzz_cli.py) count status 1 as a defect, so the guard hides nothing there.
+
+    Click's own usage errors (unknown option, bad integer) keep Click's message and status 2.
+    """
+
+    def invoke(self, ctx):
+        from flexslew.errors import FlexslewError
+        try:
+            return super().invoke(ctx)
+        except FlexslewError as exc:
+            typer.secho(f"error: {exc}", err=True, fg="red")
+            raise typer.Exit(2) from None
+        except _PASSTHROUGH:
+            raise
+        except Exception as exc:
+            if os.environ.get("FLEXSLEW_TRACEBACK"):
+                raise
+            msg = " ".join(str(exc).split())
+            msg = msg if len(msg) <= 200 else msg[:197] + "..."
+            typer.secho(f"error: internal error ({type(exc).__name__}: {msg}); please report "
+                        f"it with the command line (FLEXSLEW_TRACEBACK=1 shows the traceback)",
+                        err=True, fg="red")
+            raise typer.Exit(1) from None
+
 
 app = typer.Typer(
+    cls=_Root,
     name="flexslew",
     help="Attitude-slew control of flexible spacecraft: input shaping + sliding-mode control.",
     no_args_is_help=True,
@@ -44,6 +107,8 @@ for _name in _COMMAND_MODULES:
 
 
 def main():  # console-script entry point
+    """``flexslew``: errors are handled by the root command (:class:`_Root`); this guard only
+    covers what happens before it runs (importing a command module)."""
     from flexslew.errors import FlexslewError
     try:
         app()

@@ -6,6 +6,9 @@ import typer
 
 #: Plants the command can print.
 PLANTS = ("paper", "appendages")
+#: Most admissible functions ``--functions`` takes (the Ritz matrices grow as its square; the
+#: frequencies converge long before: docs/model.md).
+MAX_FUNCTIONS = 200
 
 
 def register(app: typer.Typer) -> None:
@@ -20,8 +23,9 @@ def model(
                               help="paper: the paper's frequencies with the documented J and "
                                    "couplings; appendages: the assumed-modes plant of the "
                                    "same hub and beams (docs/model.md)."),
-    n_functions: int = typer.Option(12, "--functions", min=1,
-                                    help="Admissible functions for --plant appendages."),
+    n_functions: int = typer.Option(12, "--functions", min=1, max=MAX_FUNCTIONS,
+                                    help="Admissible functions for --plant appendages "
+                                         f"(1..{MAX_FUNCTIONS})."),
 ):
     """Print the model: inertia, couplings, constrained and unconstrained frequencies, and the
     rigid-elastic participation of each mode.
@@ -35,6 +39,13 @@ def model(
     if plant not in PLANTS:
         raise typer.BadParameter(f"{plant!r}: choose one of {', '.join(PLANTS)}",
                                  param_hint="--plant")
+    from flexslew.errors import ModelError
+    if plant == "paper" and n_modes > 5:
+        raise ModelError(f"--modes {n_modes}: the paper's plant has 5 modes; choose 1..5 "
+                         f"(or --plant appendages for more)")
+    if plant == "appendages" and n_modes > n_functions:
+        raise ModelError(f"--modes {n_modes}: at most --functions ({n_functions}) modes; "
+                         f"raise --functions")
     if plant == "paper":
         sc = FlexibleSpacecraft.paper(n_modes)
         title = "Default model (paper Sec. 4)"

@@ -31,6 +31,9 @@ def reproduce(
     from flexslew.report import reproduce as run
     from flexslew.scenario import PAPER_CASES
 
+    from flexslew._outdir import OutputDir
+
+    OutputDir(out, what="--out").close()    # a bad --out is an error before any run
     console = Console(stderr=True)
     names = list(PAPER_CASES) + list(variant_scenarios()) + list(diagnostic_scenarios())
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/"

@@ -37,10 +37,20 @@ def shaper(
 
     from ._common import dumps
 
+    plot_dir = None
+    if plot is not None:     # the figure's path is checked before the work, not after it
+        plot_dir, plot_name = _plot_target(plot)
     if not 0.0 < vtol < 1.0:
         raise ShaperError(f"--vtol = {vtol}: must satisfy 0 < vtol < 1 (a residual-vibration "
                           f"ratio; 0.05 is 5 %)")
-    factors = [parse(m, vtol=vtol) for m in modes]
+    factors = []
+    for m in modes:
+        try:
+            factors.append(parse(m, vtol=vtol))
+        except ShaperError as exc:
+            if repr(m) in str(exc) or m in str(exc):
+                raise
+            raise ShaperError(f"MODE {m!r}: {exc}") from None
     keys = [_key(m) for m in modes]
     sh = parse(modes, vtol=vtol)
     sc = FlexibleSpacecraft.paper()
@@ -62,7 +72,18 @@ def shaper(
             "insensitivity": {k: list(v) for k, v in bands.items()}}
     grid = None
     if dt is not None:
-        g = sh.on_grid(dt)
+        if not (dt == dt and 0.0 < dt < float("inf")):
+            raise ShaperError(f"--dt {dt}: must be a positive, finite sample period in s "
+                              f"(e.g. 0.001)")
+        from flexslew.engine import MAX_STEPS
+        if sh.duration / dt > MAX_STEPS:
+            raise ShaperError(f"--dt {dt}: the shaper lasts {sh.duration / dt:.3g} samples at "
+                              f"this period, more than a run may hold ({MAX_STEPS}); give a "
+                              f"realistic sample period in s (e.g. 0.001)")
+        try:
+            g = sh.on_grid(dt)
+        except ShaperError as exc:
+            raise ShaperError(f"--dt {dt}: {exc}") from None
         grid = {"dt": dt, "indices": g.sample_indices(dt), "times": g.times,
                 "amplitudes": g.amplitudes, "duration": g.duration,
                 "residual": {k: g.residual_vibration(om, ze)
@@ -73,13 +94,21 @@ def shaper(
                                    for i, (om, ze) in enumerate(zip(sc.frequencies,
                                                                     sc.damping))}}
         data["grid"] = grid
-    if plot:
+    if plot_dir is not None:
+        import tempfile
         from pathlib import Path
-        Path(plot).expanduser().parent.mkdir(parents=True, exist_ok=True)
         curves = [(f"{k}  ({f.duration:.3g} s)", f, f.modes[0][0], f.modes[0][1])
                   for k, f in zip(keys, factors) if f.modes]
-        plot_sensitivity(curves, plot, vtol=vtol,
-                         title="Sensitivity: " + " * ".join(keys))
+        # drawn into a private temporary directory, then written through OutputDir (atomic,
+        # a symlink at the destination replaced, never followed; OS errors as OutputError)
+        with tempfile.TemporaryDirectory(prefix="flexslew-plot-") as tmp:
+            f = plot_sensitivity(curves, Path(tmp) / f"sensitivity{Path(plot_name).suffix}",
+                                 vtol=vtol, title="Sensitivity: " + " * ".join(keys))
+            from flexslew.errors import OutputError
+            try:
+                plot_dir.write_bytes(plot_name, Path(f).read_bytes())
+            except OutputError as exc:
+                raise OutputError(f"--plot {plot}: {exc}") from None
         data["plot"] = plot
 
     if json_out:
@@ -131,6 +160,32 @@ def shaper(
         con.print(rt)
     if plot:
         con.print(f"sensitivity figure written to {plot}")
+
+
+def _plot_target(plot: str):
+    """(OutputDir of the figure's directory, file name) for ``--plot FILE``, or OutputError:
+    no file name, an unknown image format, a directory that cannot be created or written."""
+    import os
+    from pathlib import Path
+
+    from flexslew._outdir import OutputDir
+    from flexslew.errors import OutputError
+    from flexslew.plotting import check_image_name
+
+    p = Path(os.path.expanduser(plot)) if plot else Path()
+    if not plot or plot.endswith(("/", os.sep)) or p.name in ("", ".", ".."):
+        raise OutputError(f"--plot {plot!r}: give a file name, e.g. --plot sensitivity.png")
+    try:
+        is_dir = p.is_dir()
+    except OSError as exc:
+        raise OutputError(f"--plot {plot}: {exc.strerror or exc}; choose another path") from None
+    if is_dir:
+        raise OutputError(f"--plot {plot}: is a directory; give a file name, e.g. "
+                          f"--plot {p / 'sensitivity.png'}")
+    check_image_name(p.name, what=f"--plot {plot}")
+    # the directory the user named is resolved (their own links are theirs to follow); the
+    # file itself is written with OutputDir, which never writes through a link
+    return OutputDir(Path(os.path.realpath(p.parent)), what="--plot directory"), p.name
 
 
 def _key(spec: str) -> str:

@@ -32,6 +32,7 @@ def simulate(
 
     Example: flexslew simulate vsofc-sc-is-tanh --out runs/tanh --plot
     """
+    from flexslew._outdir import OutputDir
     from flexslew.errors import ScenarioError
     from flexslew.report import metrics_json
     from flexslew.scenario import load_scenario
@@ -39,23 +40,25 @@ def simulate(
     if fmt not in ("csv", "parquet"):
         raise ScenarioError(f"--format {fmt!r}: must be 'csv' or 'parquet'")
     sc = load_scenario(scenario)
+    # the output directory is checked (created, opened) before the run, not after it
+    od = OutputDir(out, what="--out") if out is not None else None
     result = sc.simulate()
     metrics = result.metrics()
     written = []
-    if out is not None:
-        if out.exists() and not out.is_dir():
-            raise ScenarioError(f"--out {out}: exists and is not a directory; choose a "
-                                f"directory for the run's files")
-        out.mkdir(parents=True, exist_ok=True)
-        ts = out / f"timeseries.{fmt}"
-        write_columns(result.to_columns(), ts)
-        (out / "metrics.json").write_text(metrics_json(metrics), encoding="utf-8")
-        (out / "scenario.toml").write_text(sc.resolved_toml(), encoding="utf-8")
-        written += [ts, out / "metrics.json", out / "scenario.toml"]
+    if od is not None:
+        written.append(od.write_bytes(f"timeseries.{fmt}", columns_bytes(result.to_columns(),
+                                                                          fmt)))
+        written.append(od.write_text("metrics.json", metrics_json(metrics)))
+        written.append(od.write_text("scenario.toml", sc.resolved_toml()))
     if plot:
-        path = (out / "figure.png") if out is not None else Path(f"{sc.name or 'scenario'}.png")
-        result.plot(path, title=f"{sc.name}: {sc.description}" if sc.description else sc.name)
-        written.append(path)
+        from flexslew.plotting import plot_result
+        fig = plot_result(result, title=f"{sc.name}: {sc.description}" if sc.description
+                          else sc.name)
+        if od is not None:
+            written.append(od.write_figure("figure.png", fig, dpi=_dpi()))
+        else:
+            here = OutputDir(".", create=False, what="the current directory")
+            written.append(here.write_figure(f"{sc.name or 'scenario'}.png", fig, dpi=_dpi()))
     if json_out:
         typer.echo(metrics_json(metrics), nl=False)
     else:
@@ -64,18 +67,33 @@ def simulate(
         typer.echo("wrote " + ", ".join(str(p) for p in written), err=True)
 
 
-def write_columns(cols: dict, path: Path) -> None:
-    """Columns (equal-length 1-D arrays) to CSV (round-trip precision) or Parquet."""
+def _dpi():
+    from flexslew.plotting import DEFAULT_DPI
+    return DEFAULT_DPI
+
+
+def columns_bytes(cols: dict, fmt: str) -> bytes:
+    """Columns (equal-length 1-D arrays) as CSV (round-trip precision) or Parquet bytes."""
     import numpy as np
     import pyarrow as pa
 
     table = pa.table({k: np.asarray(v, dtype=float) for k, v in cols.items()})
-    if path.suffix == ".parquet":
+    sink = pa.BufferOutputStream()
+    if fmt == "parquet":
         import pyarrow.parquet as pq
-        pq.write_table(table, path)
+        pq.write_table(table, sink)
     else:
         import pyarrow.csv as pacsv
-        pacsv.write_csv(table, path)
+        pacsv.write_csv(table, sink)
+    return sink.getvalue().to_pybytes()
+
+
+def write_columns(cols: dict, path: Path) -> None:
+    """Columns to ``path`` (CSV, or Parquet for a ``.parquet`` suffix), through OutputDir."""
+    from flexslew._outdir import OutputDir
+    path = Path(path)
+    fmt = "parquet" if path.suffix == ".parquet" else "csv"
+    OutputDir(path.parent, what="output").write_bytes(path.name, columns_bytes(cols, fmt))
 
 
 def print_metrics(sc, metrics: dict) -> None:
