@@ -32,13 +32,16 @@ from flexslew.errors import FlexslewError, ScenarioError
 from flexslew.metrics import RESIDUAL_AFTER
 from flexslew.scenario import Scenario, load_scenario, scenario_names, shipped_text
 
-FUZZ = settings(max_examples=150, deadline=None, derandomize=False,
+FUZZ = settings(max_examples=300, deadline=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                        HealthCheck.filter_too_much])
 
 NAMES = scenario_names()
 BASES = ([tomllib.loads(shipped_text(n)) for n in NAMES]
-         + [tomllib.loads(load_scenario(n).resolved_toml()) for n in NAMES])
+         + [tomllib.loads(load_scenario(n).resolved_toml()) for n in NAMES]
+         # an EI shaper, so that shaper.vtol matters
+         + [tomllib.loads(load_scenario("vsofc-sc-is").updated(
+             {"shaper": {"modes": ["ei:3.161:0.004", "zv:16.954:0.004"]}}).resolved_toml())])
 
 #: Longest run the fuzz simulates as given (steps); longer runs are shortened to 60 s.
 MAX_FUZZ_STEPS = 300_000
@@ -184,7 +187,12 @@ def mutation(draw):
     base = copy(draw(st.sampled_from(BASES)))
     ps = paths(base)
     kind = draw(st.sampled_from(["delete", "unknown", "optional", "replace", "replace",
-                                 "number", "number", "number"]))
+                                 "number", "number", "number", "campaign"]))
+    if kind == "campaign":       # the raw [campaign] table: passed through, written back
+        new = draw(st.dictionaries(st.sampled_from(["samples", "seed", "x", "dispersions"]),
+                                   VALUES | DEEP | BIGS, max_size=3) | VALUES)
+        base["campaign"] = new
+        return base, ("replace", ("campaign",), new)
     if kind == "optional":
         t, k = draw(st.sampled_from(OPTIONAL))
         new = draw(st.sampled_from([0.5, 1.0, 2.0, 0.001, 0.002, 60.0, -0.5, 1e10, 1e300, 5e-324,
@@ -266,6 +274,8 @@ def same(got, new) -> bool:
         return all(k in got and same(got[k], v) for k, v in new.items())
     if isinstance(got, float) and isinstance(new, int):
         return got == float(new)
+    if isinstance(got, float) and isinstance(new, float) and math.isnan(got):
+        return math.isnan(new)           # NaN passes through the raw [campaign] table
     return type(got) is type(new) and got == new
 
 

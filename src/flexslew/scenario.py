@@ -99,6 +99,9 @@ class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, frozen=True, allow_inf_nan=False)
 
 
+#: Smallest vibration tolerance (the EI designs' root finding does not converge below about
+#: 1e-8; 1e-6 is a 0.0001 % residual, far below any requirement).
+MIN_VTOL = 1e-6
 #: Largest slew a scenario may ask for, deg (ten turns; beyond, the angle errors lose their
 #: meaning long before they overflow).
 MAX_TARGET_DEG = 3600.0
@@ -161,7 +164,8 @@ class ShaperSection(_Section):
     modes: list[str] | Literal["design modes", "none"] = Field(
         "none", description='"TYPE:OMEGA[:ZETA]" strings (OMEGA in rad/s), convolved; '
         '"design modes": ZVDD on nominal mode 1 * ZV on mode 2 (the paper\'s); "none"')
-    vtol: float = Field(0.05, gt=0, lt=1, description="vibration tolerance of the EI designs")
+    vtol: float = Field(0.05, ge=MIN_VTOL, lt=1, description="vibration tolerance of the EI "
+                        "designs, in [1e-6, 1)")
 
 
 def _pid_field(name, desc, **kw):
@@ -397,7 +401,13 @@ class Scenario(_Section):
                                     f"number or one per mode ({n})")])
         dt, duration = float(self.dt_s), float(self.duration_s)
         steps = duration / dt
-        if not (math.isfinite(steps) and steps >= 0.5 and abs(round(steps) * dt - duration) <= 1e-9 * max(1.0, duration)):
+        from .engine import MAX_STEPS
+        if not steps <= MAX_STEPS:
+            raise _error(src, [("duration_s", f"= {duration!r} at dt_s = {dt!r} is {steps:.3g} "
+                                f"samples: more than the {MAX_STEPS} a run may hold in memory; "
+                                f"shorten duration_s or use a coarser dt_s")])
+        if not (math.isfinite(steps) and steps >= 0.5
+                and abs(round(steps) * dt - duration) <= 1e-9 * max(1.0, duration)):
             k = max(1, round(steps)) if math.isfinite(steps) else 1
             raise _error(src, [("duration_s", f"not a multiple of dt_s = {dt!r} "
                                 f"(duration_s = {duration!r}); choose duration_s = {k * dt:g} "
@@ -407,15 +417,15 @@ class Scenario(_Section):
             steps = steps_for(duration, dt)
         hold = self.disturbance.hold_s
         if hold is not None:
+            if hold > duration * (1 + 1e-9):
+                raise _error(src, [("disturbance.hold_s", f"= {hold!r}: longer than the run "
+                                    f"(duration_s = {duration!r}); at most duration_s (one "
+                                    f"draw for the whole run)")])
             per = round(hold / dt)
             if per < 1 or abs(per * dt - hold) > 1e-9 * max(hold, dt):
                 raise _error(src, [("disturbance.hold_s", f"= {hold!r}: must be a positive "
                                     f"multiple of dt_s = {dt!r} (each draw is held a whole "
                                     f"number of samples)")])
-            if per > steps:
-                raise _error(src, [("disturbance.hold_s", f"= {hold!r}: longer than the run "
-                                    f"(duration_s = {duration!r}); at most duration_s (one "
-                                    f"draw for the whole run)")])
         nyquist = math.pi / dt
         for path, w in (("uncertainty.input_gain_frequency_rad_s",
                          self.uncertainty.input_gain_frequency_rad_s),

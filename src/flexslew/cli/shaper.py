@@ -40,9 +40,10 @@ def shaper(
     plot_dir = None
     if plot is not None:     # the figure's path is checked before the work, not after it
         plot_dir, plot_name = _plot_target(plot)
-    if not 0.0 < vtol < 1.0:
+    from flexslew.scenario import MIN_VTOL
+    if not MIN_VTOL <= vtol < 1.0:
         raise ShaperError(f"--vtol = {vtol}: must satisfy 0 < vtol < 1 (a residual-vibration "
-                          f"ratio; 0.05 is 5 %)")
+                          f"ratio; 0.05 is 5 %), at least {MIN_VTOL:g}")
     factors = []
     for m in modes:
         try:
