@@ -10,12 +10,14 @@ an existing file or directory. The runner invokes the app exactly as the console
 ``reproduce`` runs for a minute, so it is exercised by the targeted tests in
 tests/test_cli_errors.py, not here.
 
-Bounded: ``max_examples`` and ``deadline`` set; the file runs in well under a minute.
+Bounded: ``max_examples`` (300) and ``deadline`` (30 s per example) set, and a 300 s timeout;
+the file runs in about 20 s.
 """
 
 from __future__ import annotations
 
 import os
+from datetime import timedelta
 import re
 
 import pytest
@@ -25,7 +27,7 @@ from typer.testing import CliRunner
 
 from flexslew.cli import app
 
-FUZZ = settings(max_examples=300, deadline=None,
+FUZZ = settings(max_examples=300, deadline=timedelta(seconds=30),
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                        HealthCheck.function_scoped_fixture])
 
@@ -128,6 +130,7 @@ def names_the_problem(text: str, args) -> bool:
     return any(w in text or w in flat for w in words)
 
 
+@pytest.mark.timeout(300)
 @FUZZ
 @given(data=st.data())
 def test_cli_exits_0_or_2_and_names_the_problem(place, data):

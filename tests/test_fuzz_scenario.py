@@ -13,12 +13,14 @@ resolved (every key present): delete a key, add an unknown key, replace a value 
 negative, NaN, inf, one ulp off, boolean, string, array, table, a 5000-digit integer, deep
 nesting), and byte-level damage (invalid TOML, non-UTF-8, truncation).
 
-Bounded: ``max_examples`` per test and ``deadline`` set; the file runs in well under a minute.
+Bounded: ``max_examples`` (300 per test) and ``deadline`` (30 s per example) set, and a 300 s
+timeout per test; the file runs in about 20 s.
 """
 
 from __future__ import annotations
 
 import json
+from datetime import timedelta
 import math
 import re
 import tomllib
@@ -32,7 +34,7 @@ from flexslew.errors import FlexslewError, ScenarioError
 from flexslew.metrics import RESIDUAL_AFTER
 from flexslew.scenario import Scenario, load_scenario, scenario_names, shipped_text
 
-FUZZ = settings(max_examples=300, deadline=None,
+FUZZ = settings(max_examples=300, deadline=timedelta(seconds=30),
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                        HealthCheck.filter_too_much])
 
@@ -316,6 +318,7 @@ def where(tmp_path_factory):
     return tmp_path_factory.mktemp("fuzz")
 
 
+@pytest.mark.timeout(300)
 @FUZZ
 @given(m=mutation())
 def test_mutated_scenario_is_refused_by_key_or_runs_as_written(where, m):
@@ -356,6 +359,7 @@ def damaged_bytes(draw):
     return b"\xef\xbb\xbf" + data
 
 
+@pytest.mark.timeout(300)
 @FUZZ
 @given(data=damaged_bytes())
 def test_damaged_bytes_are_a_scenario_error(where, data):

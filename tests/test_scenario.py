@@ -254,3 +254,70 @@ def test_scenario_error_is_a_value_error():
     assert issubclass(ScenarioError, ValueError)
     with pytest.raises(ValueError):
         Scenario.from_dict({"controller": {"type": "pid", "kp": -1.0}}, source="inline")
+
+
+# --------------------------------------------------------------------------------------------
+# Red-team values of issue 9: each is a ScenarioError naming the file and the key path
+# --------------------------------------------------------------------------------------------
+VS = '[controller]\ntype = "vsofc"\n'
+RED_TEAM = [
+    ("bandwidth-huge", VS + '[reference]\nbandwidth = 1e300\n', r"reference\.bandwidth = 1e\+300: .*Nyquist"),
+    ("kp-huge", VS + '[reference]\nkp = 1e300\n', r"reference\.kp = 1e\+300"),
+    ("damping-ulp-below-1", VS + '[plant]\ndamping = 0.9999999999999999\n', r"plant\.damping: .*overdamped"),
+    ("true-plant-overdamped", VS + '[uncertainty]\ndamping_scale = 249.99999\n', r"uncertainty\.damping_scale: .*overdamped"),
+    ("hold-huge", VS + '[disturbance]\nhold_s = 1e300\n', r"disturbance\.hold_s = 1e\+300: longer than the run"),
+    ("hold-off-grid", VS + '[disturbance]\nhold_s = 0.0015\n', r"disturbance\.hold_s = 0\.0015: must be a positive multiple of dt_s"),
+    ("seed-5000-digits", 'seed = ' + '9' * 5000 + '\n' + VS, r"line 1, key seed =.*64-bit"),
+    ("seed-65-bit", 'seed = 18446744073709551616\n' + VS, r"seed = 18446744073709551616: outside the 64-bit"),
+    ("type-array", '[controller]\ntype = []\n', r"controller\.type = .*must be \"pid\" or \"vsofc\""),
+    ("table-as-array", 'plant = [1, 2]\n' + VS, r"plant = \[1, 2\]: wrong type"),
+    ("array-as-number", 'dt_s = [0.001]\n' + VS, r"dt_s = \[0\.001\]: wrong type"),
+    ("false-string", VS + '[reference]\nrigid = "false"\n', r"reference\.rigid = \"false\": wrong type"),
+    ("bool-as-number", 'dt_s = true\n' + VS, r"dt_s = true: wrong type"),
+    ("string-as-number", 'duration_s = "60"\n' + VS, r"duration_s = \"60\": wrong type"),
+    ("nan", VS + '[actuator]\ntorque_limit_Nm = nan\n', r"actuator\.torque_limit_Nm = nan: .*finite"),
+    ("inf", 'dt_s = inf\n' + VS, r"dt_s = inf: .*finite"),
+    ("nan-in-list", VS + '[uncertainty]\nfrequency_scale = [1.0, nan]\n', r"uncertainty\.frequency_scale\[1\] = nan"),
+    ("deep-nesting", 'x = ' + '[' * 5000 + ']' * 5000 + '\n' + VS, r"line 1, key x =.*nested too deeply"),
+    ("target-huge", VS + '[reference]\ntarget_deg = 1e308\n', r"reference\.target_deg = 1e\+308"),
+    ("D_B-above-nyquist", VS + '[uncertainty]\ninput_gain_frequency_rad_s = 1e300\n', r"uncertainty\.input_gain_frequency_rad_s = 1e\+300: .*Nyquist"),
+    ("vtol-tiny", VS + '[shaper]\nmodes = ["ei:3:0.004"]\nvtol = 1e-320\n', r"shaper\.vtol = 1e-320"),
+    ("run-too-long", 'dt_s = 1e-300\n' + VS, r"duration_s = 60\.0 at dt_s = 1e-300 .*more than"),
+    ("dt-too-coarse", 'dt_s = 0.5\n' + VS, r"dt_s = 0\.5: .*too coarse for mode 5"),
+    ("shaper-off-grid", 'dt_s = 0.02\n' + VS + '[plant]\nn_modes = 2\n[shaper]\n'
+     'modes = ["zv:100:0"]\n', r"shaper\.modes\[0\]: .*too coarse"),
+]
+
+
+@pytest.mark.parametrize("case,text,pattern", RED_TEAM, ids=[c[0] for c in RED_TEAM])
+def test_red_team_values_are_scenario_errors(tmp_path, case, text, pattern):
+    # truth: docs/develop.md "Errors" -- the file, the key path, the value and the reason
+    p = write(tmp_path, text, name=f"{case}.toml")
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario(p)
+    msg = str(exc.value)
+    assert msg.startswith(f"{p}: "), msg
+    assert re.search(pattern, msg), msg
+
+
+def test_not_utf8_and_unreadable(tmp_path):
+    p = tmp_path / "latin1.toml"
+    p.write_bytes(VS.encode() + b'description = "caf\xe9"\n')
+    with pytest.raises(ScenarioError, match=r"not UTF-8 text: byte 0xe9 .*line 3"):
+        load_scenario(p)
+    with pytest.raises(ScenarioError, match="not a regular file"):
+        load_scenario(tmp_path)
+    with pytest.raises(ScenarioError, match="not a file name"):
+        load_scenario("a\0b")
+    with pytest.raises(ScenarioError, match="cannot read"):
+        load_scenario(tmp_path / ("x" * 5000 + ".toml"))
+
+
+def test_strict_values_round_trip(tmp_path):
+    # truth: a value that loads is the value the run uses (no coercion, no silent default)
+    p = write(tmp_path, 'seed = 9223372036854775807\n' + VS + 'lam = 1\n[reference]\n'
+              'rigid = false\n')
+    sc = load_scenario(p)
+    assert sc.seed == 2**63 - 1 and sc.build().seed == 2**63 - 1
+    assert sc.controller.lam == 1.0 and sc.reference.rigid is False
+    assert tomllib.loads(sc.resolved_toml())["seed"] == 2**63 - 1

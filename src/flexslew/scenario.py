@@ -434,11 +434,32 @@ class Scenario(_Section):
                 raise _error(src, [(path, f"= {w!r}: at or above the Nyquist frequency "
                                     f"pi / dt_s = {nyquist:.6g} rad/s of the sampled run; a "
                                     f"faster sinusoid is aliased, not simulated")])
+        r = self.reference
+        if r.bandwidth * dt >= math.pi:
+            raise _error(src, [("reference.bandwidth", f"= {r.bandwidth!r}: at or above the "
+                                f"Nyquist frequency pi / dt_s = {nyquist:.6g} rad/s; the "
+                                f"reference law is sampled at dt_s (paper: 0.15 rad/s)")])
+        if r.kp is not None and r.kp / plant.J * dt * dt >= math.pi ** 2:
+            raise _error(src, [("reference.kp", f"= {r.kp!r}: sqrt(kp / J) is at or above the "
+                                f"Nyquist frequency pi / dt_s = {nyquist:.6g} rad/s")])
         from .discretise import modal_zoh
-        with _section(src, "plant", _PLANT_KEYS):
-            modal_zoh(plant, dt)
-        with _section(src, "uncertainty", _UNCERTAINTY_KEYS):
-            modal_zoh(self.uncertainty.build().true_plant(plant), dt)
+        for key, names, where, build in (
+                ("plant", _PLANT_KEYS, "plant.damping", lambda: plant),
+                ("uncertainty", _UNCERTAINTY_KEYS, "uncertainty.damping_scale",
+                 lambda: self.uncertainty.build().true_plant(plant))):
+            with _section(src, key, names):
+                try:
+                    modal_zoh(build(), dt)
+                except FlexslewError as exc:
+                    if "too coarse" in str(exc):      # the sample period, not the plant
+                        which = "" if key == "plant" else (" (for the true plant: "
+                                                           "[uncertainty] scales the modes)")
+                        raise _error(src, [("dt_s", f"= {dt!r}: {exc}{which}")]) from None
+                    if "overdamped" not in str(exc):
+                        raise
+                    raise _error(src, [(where, f"{exc}; coupled to the hub, a damping ratio "
+                                        f"close to 1 is overdamped: use one well below 1 "
+                                        f"(paper: 0.004)")]) from None
         self._plant = plant
         try:
             self._shaper = _build_shaper(self.shaper, plant, self.nominal.design_modes, dt)
