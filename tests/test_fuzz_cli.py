@@ -55,7 +55,12 @@ def place(tmp_path_factory):
     (d / "planted").mkdir()
     os.symlink(d / "victim", d / "planted" / "metrics.json")
     os.symlink(d / "victim", d / "planted" / "figure.png")
-    return d
+    here = os.getcwd()
+    os.chdir(d / "adir")          # `simulate X --plot` without --out writes X.png here
+    try:
+        yield d
+    finally:
+        os.chdir(here)
 
 
 def paths(d):
