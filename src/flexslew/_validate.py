@@ -13,6 +13,9 @@ def as_float(name: str, value, *, error=FlexslewError, positive=False, nonnegati
     """Return ``value`` as a finite float, or raise ``error`` naming ``name``."""
     if isinstance(value, (bool, np.bool_)):
         raise error(f"{name} = {value!r}: must be a real number, not a boolean{_hint(hint)}")
+    if isinstance(value, (bytes, bytearray, complex, np.complexfloating)) or (
+            isinstance(value, np.ndarray) and value.ndim):
+        raise error(f"{name} = {_short(value)}: must be a real number{_hint(hint)}")
     try:
         x = float(value)
     except (TypeError, ValueError, OverflowError):
@@ -54,11 +57,20 @@ def as_int(name: str, value, *, error=FlexslewError, lo: int | None = None,
 
 def as_vector(name: str, value, *, error=FlexslewError, length: int | None = None,
               hint: str = "") -> np.ndarray:
-    """Return ``value`` as a finite 1-D float array, or raise ``error`` naming ``name``."""
+    """Return ``value`` as a finite 1-D float array, or raise ``error`` naming ``name``.
+
+    A scalar is a vector of one entry. Strings, bytes, booleans (``True`` is not ``1.0``) and
+    complex numbers are refused.
+    """
+    if _not_numbers(value):
+        raise error(f"{name} = {_short(value)}: must be a sequence of real numbers (not "
+                    f"booleans, strings or None){_hint(hint)}")
     try:
-        arr = np.atleast_1d(np.asarray(value, dtype=float))
-    except (TypeError, ValueError):
-        raise error(f"{name} = {value!r}: must be a sequence of real numbers{_hint(hint)}") from None
+        with np.errstate(over="ignore"):
+            arr = np.atleast_1d(np.asarray(value, dtype=float))
+    except (TypeError, ValueError, OverflowError):
+        raise error(f"{name} = {_short(value)}: must be a sequence of real numbers"
+                    f"{_hint(hint)}") from None
     if arr.ndim != 1:
         raise error(f"{name}: must be one-dimensional, got shape {arr.shape}{_hint(hint)}")
     bad = np.flatnonzero(~np.isfinite(arr))
@@ -73,9 +85,12 @@ def as_vector(name: str, value, *, error=FlexslewError, length: int | None = Non
 def as_matrix(name: str, value, n: int, *, error=FlexslewError, symmetric=False,
               hint: str = "") -> np.ndarray:
     """Return ``value`` as a finite ``(n, n)`` float array (optionally symmetric)."""
+    if _not_numbers(value):
+        raise error(f"{name}: must be a matrix of real numbers (not booleans, strings or None)"
+                    f"{_hint(hint)}")
     try:
         arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise error(f"{name}: must be a matrix of real numbers{_hint(hint)}") from None
     if arr.shape != (n, n):
         raise error(f"{name}: has shape {arr.shape}, expected ({n}, {n}){_hint(hint)}")
@@ -90,6 +105,32 @@ def as_matrix(name: str, value, n: int, *, error=FlexslewError, symmetric=False,
                         f"{_hint(hint)}")
         arr = 0.5 * (arr + arr.T)
     return arr
+
+
+def _not_numbers(value, depth: int = 0) -> bool:
+    """True when ``value`` holds a boolean, string, bytes, complex or None (at any nesting)."""
+    if value is None or isinstance(value, (bool, np.bool_, str, bytes, bytearray, complex,
+                                           np.complexfloating, dict, set)):
+        return True
+    if isinstance(value, np.ndarray):
+        return value.dtype.kind not in "iuf"
+    if isinstance(value, (list, tuple)) and depth < 3:
+        return any(_not_numbers(v, depth + 1) for v in value)
+    return False
+
+
+def check_finite(name: str, value, *, error=FlexslewError, cause: str = "",
+                 hint: str = ""):
+    """Raise ``error`` when a *computed* value (scalar or array) is not finite.
+
+    For values that are finite inputs but overflow (or turn NaN) after arithmetic: ``name``
+    says what was computed, ``cause`` which input made it so.
+    """
+    arr = np.asarray(value, dtype=float)
+    if not np.all(np.isfinite(arr)):
+        raise error(f"{name} is not finite{(' (' + cause + ')') if cause else ''}: the input "
+                    f"leaves the floating-point range{_hint(hint)}")
+    return value
 
 
 def _short(value, limit: int = 60) -> str:

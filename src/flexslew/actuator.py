@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from ._validate import as_float
@@ -50,6 +51,12 @@ class Actuator:
         return lo, self.torque_limit
 
 
+#: Largest angle-noise standard deviation a ``Sensors`` accepts: half a turn, rad.
+MAX_THETA_NOISE = math.pi
+#: Largest rate-noise standard deviation a ``Sensors`` accepts: one turn per second, rad/s.
+MAX_RATE_NOISE = 2.0 * math.pi
+
+
 @dataclass(frozen=True)
 class Sensors:
     """Hub angle and rate sensors: white noise of the given standard deviation per sample.
@@ -57,18 +64,32 @@ class Sensors:
     Parameters
     ----------
     theta_noise : float, default 0.0
-        Standard deviation of the angle noise, rad.
+        Standard deviation of the angle noise, rad, in ``[0, pi]``.
     rate_noise : float, default 0.0
-        Standard deviation of the rate noise, rad/s.
+        Standard deviation of the rate noise, rad/s, in ``[0, 2 pi]``.
+
+    Notes
+    -----
+    The bounds are physical, not numerical: an angle sensor whose noise exceeds half a turn
+    (``pi`` rad) and a rate sensor whose noise exceeds one turn per second (``2 pi`` rad/s, far
+    above any slew rate of a spacecraft) measure nothing, and a larger value is almost surely a
+    unit mistake (degrees for radians); they are refused (:data:`MAX_THETA_NOISE`,
+    :data:`MAX_RATE_NOISE`).
     """
 
     theta_noise: float = 0.0
     rate_noise: float = 0.0
 
     def __post_init__(self):
-        for n in ("theta_noise", "rate_noise"):
-            object.__setattr__(self, n, as_float(n, getattr(self, n), error=SimulationError,
-                                                 nonnegative=True))
+        for n, hi, unit in (("theta_noise", MAX_THETA_NOISE, "rad"),
+                            ("rate_noise", MAX_RATE_NOISE, "rad/s")):
+            v = as_float(n, getattr(self, n), error=SimulationError, nonnegative=True,
+                         hint=f"the noise standard deviation in {unit}")
+            if v > hi:
+                raise SimulationError(f"{n} = {v}: must be <= {hi:.6g} {unit} (a noisier sensor "
+                                      f"measures nothing); give the standard deviation in "
+                                      f"{unit}, not degrees")
+            object.__setattr__(self, n, v)
 
     @property
     def noisy(self) -> bool:

@@ -23,7 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._validate import as_float
+from ._validate import _short, as_float, as_int
 from .errors import ModelError
 
 __all__ = ["Appendage", "HubAppendages", "from_appendages", "paper_appendage",
@@ -79,6 +79,16 @@ class Appendage:
         for field, kw in checks.items():
             object.__setattr__(self, field, as_float(field, getattr(self, field),
                                                      error=ModelError, **kw))
+        with np.errstate(all="ignore"):
+            derived = (self.mass, self.frequency_scale,
+                       self.mass_per_length * (self.hub_radius + self.length) ** 3,
+                       self.tip_mass * (self.hub_radius + self.length) ** 2)
+        if not (np.all(np.isfinite(derived)) and self.frequency_scale > 0):
+            raise ModelError(
+                f"length = {self.length}, mass_per_length = {self.mass_per_length}, EI = "
+                f"{self.EI}: the appendage's mass, inertia or frequency scale sqrt(EI / (rho "
+                f"L^4)) = {derived[1]:.3g} rad/s leaves the floating-point range; give SI "
+                f"values of a realistic size (m, kg/m, N m^2)")
 
     @property
     def mass(self) -> float:
@@ -233,8 +243,6 @@ def from_appendages(J_hub, appendage: Appendage, *, n_functions: int = 8,
     >>> sc.n_modes
     3
     """
-    from scipy.linalg import eigh
-
     from .model import FlexibleSpacecraft
 
     J_hub = as_float("J_hub", J_hub, error=ModelError, nonnegative=True,
@@ -242,20 +250,46 @@ def from_appendages(J_hub, appendage: Appendage, *, n_functions: int = 8,
     if not isinstance(appendage, Appendage):
         raise ModelError(f"appendage = {appendage!r}: must be an Appendage(length, "
                          f"mass_per_length, EI, ...)")
-    n = _as_count("n_functions", n_functions, hint="the number of admissible functions")
-    if basis not in BASES:
-        raise ModelError(f"basis = {basis!r}: must be one of {', '.join(map(repr, BASES))}")
-    keep = n if n_modes is None else _as_count("n_modes", n_modes)
+    n = _as_count("n_functions", n_functions, hi=MAX_FUNCTIONS,
+                  hint="the number of admissible functions")
+    if not isinstance(basis, str) or basis not in BASES:
+        raise ModelError(f"basis = {_short(basis)}: must be one of "
+                         f"{', '.join(map(repr, BASES))}")
+    if not isinstance(name, str):
+        raise ModelError(f"name = {_short(name)}: must be a string")
+    keep = n if n_modes is None else _as_count("n_modes", n_modes, hi=MAX_FUNCTIONS)
     if keep > n:
         raise ModelError(f"n_modes = {keep}: must be <= n_functions = {n}; raise n_functions "
                          f"(a Ritz model has at most n_functions modes)")
-    nq = (4 * n + 40) if quadrature_points is None else _as_count("quadrature_points",
-                                                                  quadrature_points)
+    nq = (4 * n + 40) if quadrature_points is None else _as_count(
+        "quadrature_points", quadrature_points, hi=MAX_QUADRATURE)
     if damping is not None and appendage.kelvin_voigt > 0:
         raise ModelError("damping and appendage.kelvin_voigt were both given: use modal "
                          "damping ratios or the Kelvin-Voigt coefficient, not both")
 
+    try:
+        with np.errstate(all="ignore"):
+            J, delta, omega = _ritz(J_hub, appendage, n, keep, nq, basis)
+    except (ValueError, np.linalg.LinAlgError):
+        J, delta, omega = np.nan, np.full(keep, np.nan), np.full(keep, np.nan)
     ap = appendage
+    EI = ap.EI
+    if not (np.isfinite(J) and np.all(np.isfinite(delta)) and np.all(np.isfinite(omega))
+            and np.all(omega > 0)):
+        raise ModelError(f"J_hub = {J_hub}, appendage = {appendage!r}: the assumed-modes "
+                         f"matrices are not finite (J = {J:.3g}); give SI values of a "
+                         f"realistic size")
+    if ap.kelvin_voigt > 0:
+        k2 = omega ** 2
+        return FlexibleSpacecraft(J, delta, M_qq=np.eye(keep), K_qq=np.diag(k2),
+                                  C_qq=np.diag(ap.kelvin_voigt / EI * k2), name=name)
+    return FlexibleSpacecraft(J, delta, omega, damping, name=name)
+
+
+def _ritz(J_hub, ap, n, keep, nq, basis):
+    """The Ritz assembly and the constrained eigenproblem: ``(J, delta, omega)``."""
+    from scipy.linalg import eigh
+
     L, rho, EI, mt, r0 = ap.length, ap.mass_per_length, ap.EI, ap.tip_mass, ap.hub_radius
     t, w = np.polynomial.legendre.leggauss(nq)
     xi = 0.5 * (t + 1.0)
@@ -287,20 +321,15 @@ def from_appendages(J_hub, appendage: Appendage, *, n_functions: int = 8,
     sign = np.where(delta < 0, -1.0, 1.0)
     delta = sign * delta
     omega = np.sqrt(lam)
-    if ap.kelvin_voigt > 0:
-        k2 = omega ** 2
-        return FlexibleSpacecraft(J, delta, M_qq=np.eye(keep), K_qq=np.diag(k2),
-                                  C_qq=np.diag(ap.kelvin_voigt / EI * k2), name=name)
-    return FlexibleSpacecraft(J, delta, omega, damping, name=name)
+    return J, delta, omega
 
 
-def _as_count(name: str, value, *, hint: str = "") -> int:
-    try:
-        k = int(value)
-        ok = k == value and k >= 1
-    except (TypeError, ValueError, OverflowError):
-        ok = False
-    if not ok:
-        raise ModelError(f"{name} = {value!r}: must be a positive integer"
-                         + (f"; {hint}" if hint else ""))
-    return k
+#: Most admissible functions per appendage (a Ritz model beyond this is all round-off).
+MAX_FUNCTIONS = 200
+#: Most Gauss-Legendre points on the beam.
+MAX_QUADRATURE = 20_000
+
+
+def _as_count(name: str, value, *, hi: int, hint: str = "") -> int:
+    return as_int(name, value, error=ModelError, lo=1, hi=hi,
+                  hint=hint or "a positive integer")

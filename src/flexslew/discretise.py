@@ -13,8 +13,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import eig, eigh, expm
 
+from ._validate import as_float
 from .errors import SimulationError
 from .model import FlexibleSpacecraft
+
+#: Below this ``|lambda dt|`` the block input integral uses its Taylor series (see _block_zoh).
+SERIES_BELOW = 1e-5
 
 
 @dataclass(frozen=True)
@@ -55,8 +59,29 @@ def _check_nyquist(w: np.ndarray, dt: float) -> None:
 def modal_zoh(plant: FlexibleSpacecraft, dt: float) -> ModalZOH:
     """Exact ZOH discretisation of ``plant`` at period ``dt`` in block-diagonal form.
 
-    Raises ``SimulationError`` when ``dt`` is at or above the Nyquist limit of a mode.
+    Raises ``SimulationError`` when ``dt`` is at or above the Nyquist limit of a mode, and when
+    the sampled plant is not finite (the message names the plant data and ``dt``).
     """
+    if not isinstance(plant, FlexibleSpacecraft):
+        raise SimulationError(f"plant = {plant!r}: must be a FlexibleSpacecraft")
+    dt = as_float("dt", dt, error=SimulationError, positive=True, hint="the sample period in s")
+    try:
+        with np.errstate(all="ignore"):
+            z = _modal_zoh(plant, dt)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        if isinstance(exc, SimulationError):
+            raise
+        z = None
+    if z is None or not all(np.all(np.isfinite(a)) for a in (z.Phi, z.Gam, z.T, z.Q)):
+        raise SimulationError(
+            f"the sampled plant (exact ZOH at dt = {dt} s) is not finite for {plant!r} "
+            f"(J = {plant.J:.6g}, max |coupling| = {np.max(np.abs(plant.coupling), initial=0):.3g}): "
+            f"the modal transformation leaves the floating-point range; give plant data of a "
+            f"realistic size")
+    return z
+
+
+def _modal_zoh(plant: FlexibleSpacecraft, dt: float) -> ModalZOH:
     n1 = plant.n_modes + 1
     N = plant.n_modes
     M, C, K, b = plant.M, plant.C, plant.K, plant.b
@@ -117,7 +142,28 @@ def _block_zoh(alpha: float, beta: float, g: np.ndarray, dt: float):
 
     ``Phi = e^{alpha dt} R(beta dt)``, ``Gam = A^-1 (Phi - I) g``, with ``Phi - I`` formed from
     ``expm1`` and ``cos - 1 = -2 sin^2(./2)`` so that no digits cancel at small ``dt``.
+
+    In complex form (``c0 + i c1``, ``lambda = alpha - i beta``) ``Gam = expm1(lambda dt) /
+    lambda * g``: the rate form ``(e^{lambda dt} - 1) / lambda`` with its limit ``dt`` as
+    ``lambda -> 0``. When ``|lambda dt| < SERIES_BELOW``, or when ``alpha^2 + beta^2`` would
+    leave the float range, it is evaluated as ``dt * phi1(lambda dt)``, ``phi1(z) = (e^z -
+    1)/z = sum z^k / (k+1)!`` (four terms: error below ``|z|^4 / 120``), which never divides
+    by a tiny or huge ``lambda``.
     """
+    z = complex(alpha * dt, -beta * dt)
+    den = alpha * alpha + beta * beta
+    if abs(z) < SERIES_BELOW or not 1e-290 < den < 1e290:
+        ea = np.exp(alpha * dt)
+        c, s = np.cos(beta * dt), np.sin(beta * dt)
+        phi = np.array([ea * c, ea * s, -ea * s, ea * c])
+        if abs(z) < SERIES_BELOW:
+            p1 = 1.0 + z * (1.0 / 2.0 + z * (1.0 / 6.0 + z * (1.0 / 24.0 + z / 120.0)))
+        else:   # |z| is not small: expm1(z) / z by the scaled complex division of Python
+            e = complex(np.expm1(alpha * dt) * c - 2.0 * np.sin(0.5 * beta * dt) ** 2,
+                        -ea * s)
+            p1 = e / z
+        w = dt * p1 * complex(g[0], g[1])
+        return phi, np.array([w.real, w.imag])
     ea = np.exp(alpha * dt)
     c, s = np.cos(beta * dt), np.sin(beta * dt)
     cm1 = -2.0 * np.sin(0.5 * beta * dt) ** 2

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validate import as_float
+from ._validate import _short, as_float, as_int
 from .errors import SimulationError
 
 KINDS = ("none", "gaussian", "constant", "sinusoid")
@@ -25,7 +25,9 @@ class Disturbance:
     amplitude : float, default 0.1
         ``d_max`` of Eq. 48 (standard deviation for ``gaussian``), N m.
     hold : float or None, default None
-        Hold period of each Gaussian draw, s; ``None`` holds over one controller sample.
+        Hold period of each Gaussian draw, s; ``None`` holds over one controller sample. It must
+        be a multiple of the sample period, unless it is at least as long as the run: then one
+        draw is held throughout.
     frequency : float, default 1.0
         Angular frequency of the sinusoid, rad/s.
     phase : float, default 0.0
@@ -39,8 +41,9 @@ class Disturbance:
     phase: float = 0.0
 
     def __post_init__(self):
-        if self.kind not in KINDS:
-            raise SimulationError(f"disturbance kind = {self.kind!r}: must be one of {KINDS}")
+        if not isinstance(self.kind, str) or self.kind not in KINDS:
+            raise SimulationError(f"disturbance kind = {_short(self.kind)}: must be one of "
+                                  f"{', '.join(map(repr, KINDS))}")
         object.__setattr__(self, "amplitude", as_float("amplitude", self.amplitude,
                                                        error=SimulationError, nonnegative=True))
         if self.hold is not None:
@@ -61,6 +64,8 @@ class Disturbance:
         ``out`` (length ``steps``), if given, receives the values (drawn in place for the
         Gaussian disturbance held one sample) and is returned.
         """
+        steps = as_int("steps", steps, error=SimulationError, lo=0)
+        dt = as_float("dt", dt, error=SimulationError, positive=True, hint="the sample period in s")
         res = np.empty(steps) if out is None else out
         if self.kind == "none" or self.amplitude == 0.0:
             res[:] = 0.0
@@ -69,17 +74,35 @@ class Disturbance:
             res[:] = self.amplitude
             return res
         if self.kind == "sinusoid":
-            res[:] = self.amplitude * np.sin(self.frequency * (np.arange(steps) * dt) + self.phase)
+            with np.errstate(all="ignore"):
+                arg = self.frequency * (np.arange(steps) * dt) + self.phase
+            if not np.all(np.isfinite(arg)):
+                raise SimulationError(f"disturbance frequency = {self.frequency} rad/s: "
+                                      f"frequency * t overflows over {steps} samples of "
+                                      f"dt = {dt} s; give the angular frequency in rad/s")
+            res[:] = self.amplitude * np.sin(arg)
             return res
+        if not isinstance(rng, np.random.Generator):
+            raise SimulationError(f"rng = {_short(rng)}: a Gaussian disturbance needs a "
+                                  f"numpy.random.Generator (numpy.random.default_rng(seed))")
         hold = dt if self.hold is None else self.hold
-        per = max(1, int(round(hold / dt)))
-        if abs(per * dt - hold) > 1e-9 * max(hold, dt):
-            raise SimulationError(f"disturbance hold = {hold}: must be a multiple of dt = {dt}")
+        if hold >= steps * dt:
+            per = max(steps, 1)          # a hold as long as the run or longer: one draw throughout
+        else:
+            per = max(1, int(round(hold / dt)))
+            if abs(per * dt - hold) > 1e-9 * max(hold, dt):
+                raise SimulationError(f"disturbance hold = {hold}: must be a multiple of "
+                                      f"dt = {dt}")
         if per == 1:
             rng.standard_normal(out=res)
-            res *= self.amplitude
-            return res
-        n = -(-steps // per)
-        draws = rng.standard_normal(n) * self.amplitude
-        res[:] = np.repeat(draws, per)[:steps]
+            with np.errstate(over="ignore"):
+                res *= self.amplitude
+        else:
+            n = -(-steps // per)
+            with np.errstate(over="ignore"):
+                draws = rng.standard_normal(n) * self.amplitude
+            res[:] = np.repeat(draws, per)[:steps]
+        if not np.all(np.isfinite(res)):
+            raise SimulationError(f"disturbance amplitude = {self.amplitude} N m: amplitude * "
+                                  f"N(0, 1) overflows; give the standard deviation in N m")
         return res

@@ -16,7 +16,7 @@ from functools import cached_property
 
 import numpy as np
 
-from ._validate import as_float, as_matrix, as_vector
+from ._validate import _short, as_float, as_int, as_matrix, as_vector
 from .errors import ModelError
 
 __all__ = ["FlexibleSpacecraft", "PAPER_FREQUENCIES", "PAPER_DAMPING"]
@@ -119,7 +119,15 @@ class FlexibleSpacecraft:
                 raise ModelError("frequencies and C_qq were both given: with modal data pass "
                                  "damping ratios; with matrices pass M_qq, C_qq, K_qq")
             Mqq = np.eye(n)
-            Kqq = np.diag(omega ** 2)
+            with np.errstate(over="ignore", under="ignore"):
+                w2 = omega ** 2
+            bad = np.flatnonzero(~np.isfinite(w2) | (w2 <= 0))
+            if bad.size:
+                i = int(bad[0])
+                raise ModelError(f"frequencies[{i}] = {omega[i]}: omega^2 = {w2[i]} leaves the "
+                                 f"floating-point range (stiffness K_qq = diag(omega^2)); give "
+                                 f"the frequency in rad/s, between 1e-150 and 1e150")
+            Kqq = np.diag(w2)
             Cqq = np.diag(2.0 * zeta * omega)
         elif n == 0 and K_qq is None and M_qq is None and C_qq is None and damping is None:
             Mqq = Kqq = Cqq = np.zeros((0, 0))            # a rigid body
@@ -140,10 +148,11 @@ class FlexibleSpacecraft:
             if n and np.min(np.linalg.eigvalsh(Cqq)) < -1e-12 * max(1.0, np.abs(Cqq).max()):
                 raise ModelError("C_qq: must be positive semi-definite (damping dissipates "
                                  "energy)")
-        if n:
-            margin = J - float(delta @ np.linalg.solve(Mqq, delta))
-        else:
-            margin = J
+        with np.errstate(all="ignore"):
+            margin = J - float(delta @ np.linalg.solve(Mqq, delta)) if n else J
+        if np.isnan(margin):
+            raise ModelError(f"coupling = {_short(delta.tolist())}: delta^T M_qq^-1 delta is not "
+                             f"finite; give couplings in sqrt(kg) m of a realistic size")
         if not margin > 1e-12 * J:
             raise ModelError(
                 f"J = {J}: the mass matrix M is not positive definite, J must exceed "
@@ -153,6 +162,25 @@ class FlexibleSpacecraft:
         self._Mqq = _freeze(Mqq)
         self._Cqq = _freeze(Cqq)
         self._Kqq = _freeze(Kqq)
+        self._check_derived()
+
+    def _check_derived(self) -> None:
+        """Refuse data whose derived quantities leave the float range (Eq. 4 with huge or tiny
+        inertias, couplings or frequencies): the state matrices, ``b_hat`` and the free modes
+        must be finite, else every later step (ZOH, Cholesky, controller) would fail."""
+        try:
+            with np.errstate(all="ignore"):
+                A, B, _, _ = self.state_space()
+                g = self.nominal_input_gain()
+            ok = np.all(np.isfinite(A)) and np.all(np.isfinite(B)) and np.isfinite(g) and g > 0
+        except np.linalg.LinAlgError:
+            ok = False
+        if not ok:
+            raise ModelError(
+                f"J = {self._J:.6g}, coupling, frequencies: the state matrices of Eq. 4 (M^-1 K, "
+                f"M^-1 b) are not finite, or b_hat is not positive; the data leave "
+                f"the floating-point range, give J in kg m^2, couplings in sqrt(kg) m and "
+                f"frequencies in rad/s of realistic sizes")
 
     # --- construction -------------------------------------------------------------------
     @classmethod
@@ -170,9 +198,8 @@ class FlexibleSpacecraft:
         ``J = 29.986 kg m^2`` and ``delta`` come from the hub and beams of
         :func:`flexslew.appendage.paper_appendage` (derivation in docs/model.md).
         """
-        n_modes = int(n_modes)
-        if not 1 <= n_modes <= 5:
-            raise ModelError(f"n_modes = {n_modes}: the paper gives 5 modes, choose 1..5")
+        n_modes = as_int("n_modes", n_modes, error=ModelError, lo=1, hi=5,
+                         hint="the paper gives 5 modes, choose 1..5")
         return cls(PAPER_J, PAPER_COUPLING[:n_modes], PAPER_FREQUENCIES[:n_modes],
                    PAPER_DAMPING, name="paper")
 
@@ -313,9 +340,8 @@ class FlexibleSpacecraft:
     # --- derived models -----------------------------------------------------------------
     def truncated(self, n_modes: int) -> "FlexibleSpacecraft":
         """The model with its first ``n_modes`` elastic coordinates (the design model)."""
-        n_modes = int(n_modes)
-        if not 0 <= n_modes <= self.n_modes:
-            raise ModelError(f"n_modes = {n_modes}: must be in 0..{self.n_modes}")
+        n_modes = as_int("n_modes", n_modes, error=ModelError, lo=0, hi=self.n_modes,
+                         hint=f"keep 0..{self.n_modes} of the plant's modes")
         if n_modes == 0:                                     # the rigid body
             return FlexibleSpacecraft(self._J, [], name=f"{self.name}[:0]")
         s = slice(0, n_modes)
@@ -333,16 +359,28 @@ class FlexibleSpacecraft:
         """
         if not self.is_modal:
             raise ModelError("perturbed() needs modal data (M_qq = I, diagonal K_qq, C_qq)")
-        w = self.frequencies if frequencies is None else frequencies
+        n = self.n_modes
+        w = self.frequencies if frequencies is None else as_vector(
+            "frequencies", frequencies, error=ModelError, length=n, hint="one per mode, rad/s")
         z = self.damping if damping is None else damping
-        Jv = self._J if J is None else J
-        d = self._delta if coupling is None else coupling
+        Jv = self._J if J is None else as_float("J", J, error=ModelError, positive=True,
+                                                hint="the total inertia in kg m^2")
+        d = self._delta if coupling is None else as_vector(
+            "coupling", coupling, error=ModelError, length=n, hint="one per mode")
         if frequency_scale is not None:
-            w = np.asarray(w, float) * np.asarray(frequency_scale, float)
+            with np.errstate(all="ignore"):
+                w = w * _scale_of("frequency_scale", frequency_scale, n, positive=True)
+            _scaled_finite("frequency_scale", w)
         if coupling_scale is not None:
-            d = np.asarray(d, float) * np.asarray(coupling_scale, float)
+            with np.errstate(all="ignore"):
+                d = d * _scale_of("coupling_scale", coupling_scale, n)
+            _scaled_finite("coupling_scale", d)
         if J_scale is not None:
-            Jv = float(Jv) * float(J_scale)
+            Jv = Jv * as_float("J_scale", J_scale, error=ModelError, positive=True,
+                               hint="a multiplier of the nominal J")
+            _scaled_finite("J_scale", Jv)
+        if name is not None and not isinstance(name, str):
+            raise ModelError(f"name = {_short(name)}: must be a string")
         return FlexibleSpacecraft(Jv, d, w, z, name=name or f"{self.name}~")
 
     def unconstrained_modes(self):
@@ -367,6 +405,13 @@ class FlexibleSpacecraft:
         Ms = self._Mqq - np.outer(self._delta, self._delta) / self._J
         mu, Q = eigh(0.5 * (Ms + Ms.T), self._Kqq)
         mu, Q = mu[::-1], Q[:, ::-1]                 # descending 1/omega^2 = ascending omega
+        if not (np.all(np.isfinite(mu)) and mu[-1] > 0):
+            raise ModelError(
+                f"{self!r}: the free-free modes cannot be computed to accuracy (1/omega^2 = "
+                f"{mu[-1]:.3g} is not positive): the constrained frequencies span "
+                f"{np.ptp(np.log10(np.diag(self._Kqq))) / 2:.3g} decades with strong coupling; "
+                f"drop the stiffest modes (plant.truncated) or give frequencies of a "
+                f"realistic range")
         Q = Q / np.sqrt(mu)                          # Q^T K Q = 1/mu  ->  Q^T Ms Q = I
         theta = -(self._delta @ Q) / self._J
         return 1.0 / np.sqrt(mu), np.vstack([theta[None, :], Q])
@@ -406,6 +451,28 @@ class FlexibleSpacecraft:
         else:
             d.update(M_qq=self._Mqq.tolist(), C_qq=self._Cqq.tolist(), K_qq=self._Kqq.tolist())
         return d
+
+
+def _scale_of(name: str, value, n: int, *, positive: bool = False) -> np.ndarray:
+    what = {"frequency_scale": "frequencies", "coupling_scale": "couplings"}.get(name, "value")
+    """A multiplier: one value for every mode or one per mode."""
+    v = as_vector(name, value, error=ModelError, hint="a multiplier of the nominal value, one "
+                  "for all modes or one per mode")
+    if v.size not in (1, n):
+        raise ModelError(f"{name}: has {v.size} entries, expected 1 or {n} (one per mode)")
+    if positive and np.any(v <= 0):
+        i = int(np.flatnonzero(v <= 0)[0])
+        raise ModelError(f"{name}[{i}] = {v[i]}: must be > 0 (a multiplier of the nominal "
+                         f"{what})")
+    return v
+
+
+def _scaled_finite(name: str, value) -> None:
+    with np.errstate(all="ignore"):
+        ok = np.all(np.isfinite(np.asarray(value, dtype=float)))
+    if not ok:
+        raise ModelError(f"{name}: the scaled value overflows ({_short(value)}); give a "
+                         f"multiplier of a realistic size")
 
 
 def _check_pd(name: str, a: np.ndarray) -> None:

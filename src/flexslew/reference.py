@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validate import as_float
+from ._validate import as_bool, as_float, as_int, as_vector
 from .errors import SimulationError
 from .model import FlexibleSpacecraft
 
@@ -60,10 +60,13 @@ class ReferenceModel:
                                                        error=SimulationError, positive=True,
                                                        hint="rad/s"))
         object.__setattr__(self, "damping", as_float("damping", self.damping,
-                                                     error=SimulationError, positive=True))
-        if int(self.n_modes) != self.n_modes or self.n_modes < 0:
-            raise SimulationError(f"reference n_modes = {self.n_modes}: must be an integer >= 0")
-        object.__setattr__(self, "n_modes", int(self.n_modes))
+                                                     error=SimulationError, positive=True,
+                                                     hint="the damping ratio of the law"))
+        object.__setattr__(self, "n_modes", as_int("reference n_modes", self.n_modes,
+                                                   error=SimulationError, lo=0,
+                                                   hint="the design modes kept, e.g. 2"))
+        object.__setattr__(self, "rigid", as_bool("rigid", self.rigid, error=SimulationError,
+                                                  hint="True for the rigid-body reference"))
         for n in ("kp", "kd"):
             v = getattr(self, n)
             if v is not None:
@@ -84,8 +87,17 @@ class ReferenceModel:
     def gains(self, nominal: FlexibleSpacecraft) -> tuple[float, float]:
         """``(kp, kd)`` of the reference law for this nominal plant."""
         J = nominal.J
-        kp = self.kp if self.kp is not None else J * self.bandwidth ** 2
+        kp = self.kp if self.kp is not None else J * (self.bandwidth * self.bandwidth)
         kd = self.kd if self.kd is not None else 2.0 * self.damping * self.bandwidth * J
+        # what the values become after arithmetic: J omega_r^2 can overflow or underflow to 0
+        for gain, v, src in (("kp", kp, "kp = J bandwidth^2"),
+                             ("kd", kd, "kd = 2 damping bandwidth J")):
+            if not (math.isfinite(v) and v > 0):
+                raise SimulationError(
+                    f"reference {src} = {v} for J = {J:.6g} kg m^2: the gain leaves the "
+                    f"floating-point range (bandwidth = {self.bandwidth}, damping = "
+                    f"{self.damping}); give the bandwidth in rad/s of a realistic size, or "
+                    f"explicit kp, kd")
         return kp, kd
 
     def trajectory(self, nominal: FlexibleSpacecraft, r_s: np.ndarray, dt: float) -> dict:
@@ -96,6 +108,10 @@ class ReferenceModel:
         """
         from scipy.linalg import expm
 
+        if not isinstance(nominal, FlexibleSpacecraft):
+            raise SimulationError(f"nominal = {nominal!r}: must be a FlexibleSpacecraft")
+        dt = as_float("dt", dt, error=SimulationError, positive=True, hint="the sample period in s")
+        r_s = as_vector("r_s", r_s, error=SimulationError, hint="the held command, rad")
         kp, kd = self.gains(nominal)
         model = self.design_model(nominal)
         if model is None:
@@ -112,11 +128,24 @@ class ReferenceModel:
         aug = np.zeros((n + 1, n + 1))
         aug[:n, :n] = Acl * dt
         aug[:n, n] = Bcl * dt
-        E = expm(aug)
+        with np.errstate(all="ignore"):
+            ok = np.all(np.isfinite(aug))
+            E = expm(aug) if ok else aug
         Phi, Gam = E[:n, :n], E[:n, n]
+        if not (ok and np.all(np.isfinite(Phi)) and np.all(np.isfinite(Gam))):
+            raise SimulationError(
+                f"reference model: its sampled form (the ZOH of the closed loop at dt = {dt} s) "
+                f"is not finite for kp = {kp:.6g}, kd = {kd:.6g} (bandwidth = {self.bandwidth}, "
+                f"damping = {self.damping}); reduce the bandwidth or the gains")
         from ._kernels import lti_states
         x = lti_states(np.ascontiguousarray(Phi), np.ascontiguousarray(Gam),
                        np.ascontiguousarray(r_s, dtype=float))
         th, rt = x[:, i_th].copy(), x[:, i_rt].copy()
-        Tm = kp * (r_s - th) - kd * rt
+        with np.errstate(all="ignore"):
+            Tm = kp * (r_s - th) - kd * rt
+        if not (np.all(np.isfinite(th)) and np.all(np.isfinite(rt)) and np.all(np.isfinite(Tm))):
+            raise SimulationError(
+                f"reference model: the trajectory is not finite (kp = {kp:.6g}, kd = {kd:.6g}, "
+                f"bandwidth = {self.bandwidth}, damping = {self.damping}, target = "
+                f"{self.target}); reduce the bandwidth or the gains")
         return {"theta_m": th, "theta_m_rate": rt, "T_m": Tm}

@@ -10,17 +10,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validate import as_float
-from .errors import SimulationError
+from ._validate import _short, as_float, as_int, as_vector
+from .errors import ModelError, SimulationError
 from .model import FlexibleSpacecraft
 
 
 def _scale(name, v):
-    if v is None:
-        return None
-    arr = np.atleast_1d(np.asarray(v, dtype=float))
-    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-        raise SimulationError(f"{name} = {v!r}: must be finite and > 0 (a multiplier of the "
+    arr = as_vector(name, v, error=SimulationError,
+                    hint="a multiplier of the nominal value, one for all modes or one per mode")
+    if arr.size == 0:
+        raise SimulationError(f"{name}: is empty; give one multiplier for all modes or one per "
+                              f"mode (1.0 for the nominal value)")
+    if np.any(arr <= 0):
+        i = int(np.flatnonzero(arr <= 0)[0])
+        raise SimulationError(f"{name}[{i}] = {arr[i]}: must be > 0 (a multiplier of the "
                               f"nominal value)")
     return tuple(arr.tolist()) if arr.size > 1 else float(arr[0])
 
@@ -81,14 +84,35 @@ class Uncertainty:
 
     def true_plant(self, nominal: FlexibleSpacecraft) -> FlexibleSpacecraft:
         """The plant the simulation integrates (nominal values times the scales)."""
+        if not isinstance(nominal, FlexibleSpacecraft):
+            raise SimulationError(f"nominal = {_short(nominal)}: must be a FlexibleSpacecraft")
         if (self.frequency_scale == 1.0 and self.damping_scale == 1.0 and self.J_scale == 1.0
                 and self.coupling_scale == 1.0):
             return nominal
-        z = np.asarray(nominal.damping) * np.asarray(self.damping_scale)
-        return nominal.perturbed(frequency_scale=self.frequency_scale, damping=z,
-                                 J_scale=self.J_scale, coupling_scale=self.coupling_scale)
+        n = nominal.n_modes
+        for name in ("frequency_scale", "damping_scale", "coupling_scale"):
+            k = np.size(getattr(self, name))
+            if k not in (1, n):
+                raise SimulationError(f"{name}: has {k} entries, the plant has {n} modes; give "
+                                      f"one multiplier for all modes or one per mode")
+        with np.errstate(all="ignore"):
+            z = np.asarray(nominal.damping) * np.asarray(self.damping_scale)
+        try:
+            return nominal.perturbed(frequency_scale=self.frequency_scale, damping=z,
+                                     J_scale=self.J_scale, coupling_scale=self.coupling_scale)
+        except ModelError as exc:
+            raise SimulationError(
+                f"uncertainty (frequency_scale = {_short(self.frequency_scale)}, damping_scale = "
+                f"{_short(self.damping_scale)}, J_scale = {self.J_scale}, coupling_scale = "
+                f"{_short(self.coupling_scale)}) gives an invalid true plant: {exc}") from None
 
     def input_gain_sequence(self, steps: int, dt: float) -> np.ndarray:
         """``D_B`` at each sample (held over the sample)."""
-        t = np.arange(steps) * dt
-        return self.input_gain + self.input_gain_amplitude * np.sin(self.input_gain_frequency * t)
+        steps = as_int("steps", steps, error=SimulationError, lo=0)
+        dt = as_float("dt", dt, error=SimulationError, positive=True, hint="the sample period in s")
+        with np.errstate(all="ignore"):
+            arg = self.input_gain_frequency * (np.arange(steps) * dt)
+        if not np.all(np.isfinite(arg)):
+            raise SimulationError(f"input_gain_frequency = {self.input_gain_frequency} rad/s: "
+                                  f"frequency * t overflows over {steps} samples of dt = {dt} s")
+        return self.input_gain + self.input_gain_amplitude * np.sin(arg)

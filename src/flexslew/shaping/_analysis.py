@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import as_float, as_vector
+from .._validate import _short, as_float, as_vector
 from ..errors import ShaperError
 from ._core import Shaper, check_mode
 from ._designs import DEFAULT_VTOL, SHAPERS, _check_vtol
@@ -273,19 +273,29 @@ def design_robust_modes(modes, freq_error=0.1, vtol=DEFAULT_VTOL) -> RobustDesig
     The residual of a convolution is the product of its factors' residuals, and a positive
     shaper has ``V <= 1`` everywhere, so each mode stays within ``vtol`` over its band.
     """
+    if isinstance(modes, (str, bytes, dict)) or not hasattr(modes, "__iter__"):
+        raise ShaperError(f"modes = {_short(modes)}: must be a sequence of (omega, zeta) pairs")
     ms = list(modes)
     if not ms:
         raise ShaperError("modes: empty; give at least one (omega, zeta) pair")
-    errs = np.broadcast_to(np.asarray(freq_error, dtype=float), (len(ms),)) \
-        if np.ndim(freq_error) == 0 else as_vector("freq_error", freq_error,
-                                                   error=ShaperError, length=len(ms))
+    errs = as_vector("freq_error", freq_error, error=ShaperError,
+                     hint="one relative error for all modes or one per mode")
+    if errs.size == 1:
+        errs = np.full(len(ms), errs[0])
+    elif errs.size != len(ms):
+        raise ShaperError(f"freq_error: has {errs.size} entries, expected 1 or {len(ms)} "
+                          "(one per mode)")
     parts = []
     for i, m in enumerate(ms):
         try:
             om, ze = m
         except (TypeError, ValueError):
-            raise ShaperError(f"modes[{i}] = {m!r}: must be an (omega, zeta) pair") from None
-        parts.append(design_robust(om, ze, float(errs[i]), vtol))
+            raise ShaperError(f"modes[{i}] = {_short(m)}: must be an (omega, zeta) "
+                              "pair") from None
+        try:
+            parts.append(design_robust(om, ze, float(errs[i]), vtol))
+        except ShaperError as exc:
+            raise ShaperError(f"modes[{i}] = {_short(m)}: {exc}") from None
     shaper = parts[0].shaper
     for p in parts[1:]:
         shaper = shaper * p.shaper

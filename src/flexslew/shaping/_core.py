@@ -9,12 +9,18 @@ import numpy as np
 from .._validate import as_float, as_vector
 from ..errors import ShaperError
 
-__all__ = ["Shaper", "residual_phasor", "check_mode"]
+__all__ = ["Shaper", "residual_phasor", "check_mode", "damped_factor"]
 
 #: Absolute time tolerance (s) under which two impulses are one impulse.
 TIME_TOL = 1e-12
 #: Tolerance of Shaper equality and of the unit-sum check.
 EQ_TOL = 1e-9
+
+
+def damped_factor(zeta: float) -> float:
+    """``sqrt(1 - zeta^2)`` written ``sqrt((1 - zeta)(1 + zeta))``: exact to rounding up to
+    ``zeta`` one ulp below 1, where ``1 - zeta * zeta`` loses every digit to cancellation."""
+    return math.sqrt((1.0 - zeta) * (1.0 + zeta))
 
 
 def check_mode(omega, zeta, *, name: str = "omega", zname: str = "zeta") -> tuple[float, float]:
@@ -72,7 +78,7 @@ def residual_phasor(times, amplitudes, omega, zeta=0.0, order: int = 0):
     t = np.asarray(times, dtype=float)
     amp = np.asarray(amplitudes, dtype=float)
     om = np.asarray(omega, dtype=float)
-    a = complex(zeta, math.sqrt(1.0 - zeta * zeta))
+    a = complex(zeta, damped_factor(zeta))
     tau = t - t[-1]
     terms = amp * np.exp(a * om[..., None] * tau)
     if order:
@@ -152,6 +158,10 @@ class Shaper:
         if abs(total - 1.0) > EQ_TOL:
             raise ShaperError(f"amplitudes: sum to {total!r}, must sum to 1 so that the shaped "
                               "command reaches the commanded value; divide them by their sum")
+        if isinstance(modes, (str, bytes, dict)) or not hasattr(modes, "__iter__"):
+            raise ShaperError(f"modes = {modes!r}: must be a sequence of (omega, zeta) pairs")
+        if not isinstance(label, str):
+            raise ShaperError(f"label = {label!r}: must be a string")
         ms = []
         for i, m in enumerate(modes):
             try:
@@ -217,6 +227,44 @@ class Shaper:
 
     def __len__(self) -> int:
         return self.n_impulses
+
+    def check_fits(self, duration, *, dt=None) -> float:
+        """Refuse a run too short for this shaper: raise unless the whole shaped command is
+        issued within ``duration`` (s).
+
+        The shaped step reaches its final value only at the last impulse, :attr:`duration`;
+        a run that ends earlier commands only part of the slew (``sum A_k`` over the impulses
+        issued so far) and its metrics describe a different manoeuvre. With ``dt`` the check
+        uses the sample at which the last impulse acts on the grid, ``round(t_N / dt)``
+        (:meth:`on_grid` may move it by a sample), against the run's last sample.
+
+        Returns
+        -------
+        float
+            The time the last impulse acts, s.
+
+        Raises
+        ------
+        ShaperError
+            When ``duration`` is shorter than that time; the message gives both and the fix.
+        """
+        duration = as_float("duration", duration, error=ShaperError, positive=True,
+                            hint="the simulated time in s")
+        last = self.duration
+        if dt is not None:
+            dt = as_float("dt", dt, error=ShaperError, positive=True,
+                          hint="the controller sample period in s")
+            last = float(np.rint(last / dt)) * dt
+            ok = round(last / dt) <= round(duration / dt)
+        else:
+            ok = last <= duration * (1.0 + 1e-12)
+        if not ok:
+            raise ShaperError(
+                f"duration = {duration:g} s: the shaper {self._label or ''} issues its last "
+                f"impulse at {last:.6g} s, after the run ends, so only part of the slew would "
+                f"be commanded; simulate at least {last:.6g} s (plus the settling time) or use "
+                f"a shorter shaper")
+        return last
 
     # -- value semantics --------------------------------------------------------------------
     def __eq__(self, other):

@@ -12,9 +12,9 @@ from typing import Callable
 
 import numpy as np
 
-from .._validate import as_float
+from .._validate import _short, as_float
 from ..errors import ShaperError
-from ._core import Shaper, check_mode, residual_phasor
+from ._core import TIME_TOL, Shaper, check_mode, damped_factor, residual_phasor
 
 __all__ = ["zv", "zvd", "zvdd", "zvddd", "zvdn", "mzv", "ei", "ei2", "ei3", "ShaperDef", "SHAPERS",
            "parse", "paper_shaper", "DEFAULT_VTOL"]
@@ -35,9 +35,31 @@ def _check_vtol(vtol, hi=1.0, who="vtol") -> float:
     return v
 
 
+def _finish(times, amplitudes, omega, zeta, label) -> Shaper:
+    """The designed sequence as a :class:`Shaper`, after checking what the arithmetic gave.
+
+    Times of order ``1/omega`` overflow for a tiny ``omega`` and fall below the 1e-12 s time
+    resolution for a huge one (the impulses would merge into one and the shaper would not
+    shape): both are refused naming ``omega``.
+    """
+    t = np.asarray(times, dtype=float)
+    a = np.asarray(amplitudes, dtype=float)
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(a))):
+        raise ShaperError(f"omega = {omega} rad/s (zeta = {zeta}): the {label} impulse times "
+                          f"{t.tolist()} s are not finite; the frequency is too small to shape, "
+                          "give omega in rad/s (at least ~1e-300)")
+    if t.size > 1 and np.min(np.diff(t)) <= TIME_TOL * max(1.0, float(t[-1])):
+        raise ShaperError(f"omega = {omega} rad/s: the {label} impulses would be "
+                          f"{float(np.min(np.diff(t))):.3g} s apart, below the shaper's time "
+                          f"resolution of {TIME_TOL:g} s; the frequency is too high to shape "
+                          "(give omega in rad/s, not Hz times a large factor)")
+    return Shaper(t, a / a.sum(), modes=[(omega, zeta)], label=label)
+
+
 def _damped(omega, zeta):
-    wd = omega * math.sqrt(1.0 - zeta * zeta)
-    K = math.exp(-zeta * math.pi / math.sqrt(1.0 - zeta * zeta))
+    r = damped_factor(zeta)
+    wd = omega * r
+    K = math.exp(-zeta * math.pi / r)
     return wd, K
 
 
@@ -91,7 +113,9 @@ def zvdn(omega, zeta=0.0, n: int = 0) -> Shaper:
     i = np.arange(n + 2)
     coef = np.array([math.comb(n + 1, int(k)) for k in i], dtype=float) * K ** i
     name = {0: "zv", 1: "zvd", 2: "zvdd", 3: "zvddd"}.get(n, f"zvd{n}")
-    return Shaper(i * math.pi / wd, coef / coef.sum(), modes=[(omega, zeta)], label=name)
+    with np.errstate(all="ignore"):
+        times = i * math.pi / wd if wd > 0 else np.full(i.size, np.inf)
+    return _finish(times, coef, omega, zeta, name)
 
 
 def zv(omega, zeta=0.0) -> Shaper:
@@ -151,12 +175,11 @@ def mzv(omega, zeta=0.0) -> Shaper:
     """
     omega, zeta = check_mode(omega, zeta)
     wd, _ = _damped(omega, zeta)
-    Td = 2.0 * math.pi / wd
-    Kp = math.exp(-0.75 * zeta * math.pi / math.sqrt(1.0 - zeta * zeta))
+    Td = 2.0 * math.pi / wd if wd > 0 else math.inf
+    Kp = math.exp(-0.75 * zeta * math.pi / damped_factor(zeta))
     a1 = 1.0 - 1.0 / math.sqrt(2.0)
     a = np.array([a1, (math.sqrt(2.0) - 1.0) * Kp, a1 * Kp * Kp])
-    return Shaper(np.array([0.0, 0.375, 0.75]) * Td, a / a.sum(), modes=[(omega, zeta)],
-                  label="mzv")
+    return _finish(np.array([0.0, 0.375, 0.75]) * Td, a, omega, zeta, "mzv")
 
 
 # --------------------------------------------------------------------------------------------
@@ -230,6 +253,10 @@ def _ei_equations(x, kind, zeta, v):
 def _ei_start(kind, v):
     tau, A = _ei_undamped(kind, v)
     mins, maxs = _ei_features(tau, A)
+    need = {"ei": (2, 0), "ei2": (2, 2), "ei3": (4, 2)}[kind]
+    if (kind == "ei2" and (mins.size < need[0] or maxs.size < need[1])) or (
+            kind != "ei2" and (mins.size != need[0] or maxs.size < need[1])):
+        return None      # the tolerance is too small (or large) to show the nulls and humps
     if kind == "ei":
         f = list(mins)
     elif kind == "ei2":
@@ -266,7 +293,12 @@ def _ei_solve(kind: str, zeta: float, v: float) -> tuple:
                        options={"xtol": 1e-14})
             return sol.x if _ei_accept(sol.x, kind, z, v) else None
 
-    x = solve(_ei_start(kind, v), 0.0)
+    try:
+        with np.errstate(all="ignore"):
+            x0 = _ei_start(kind, v)
+    except (ArithmeticError, IndexError, ValueError):
+        x0 = None
+    x = None if x0 is None or not np.all(np.isfinite(x0)) else solve(x0, 0.0)
     z_done, step = 0.0, zeta
     while x is not None and z_done < zeta:
         z_try = min(zeta, z_done + step)
@@ -293,7 +325,9 @@ def _ei_design(kind: str, omega, zeta, vtol) -> Shaper:
                           "use zvd/zvdd (any damping) for a heavily damped mode")
     x = np.array(_ei_solve(kind, zeta, v))
     A, tau, _ = _ei_unpack(x, _EI_N[kind])
-    return Shaper(tau / omega, A / A.sum(), modes=[(omega, zeta)], label=kind)
+    with np.errstate(all="ignore"):
+        times = tau / omega
+    return _finish(times, A, omega, zeta, kind)
 
 
 def ei(omega, zeta=0.0, vtol=DEFAULT_VTOL) -> Shaper:
@@ -447,7 +481,7 @@ _ALIASES = {"2hump_ei": "ei2", "3hump_ei": "ei3", "zvd2": "zvdd", "zvd1": "zvd",
 # --------------------------------------------------------------------------------------------
 def _parse_one(spec: str, vtol) -> Shaper:
     if not isinstance(spec, str):
-        raise ShaperError(f"shaper spec {spec!r}: must be a string TYPE:OMEGA[:ZETA], "
+        raise ShaperError(f"shaper spec {_short(spec)}: must be a string TYPE:OMEGA[:ZETA], "
                           "e.g. 'zvdd:3.161:0.004'")
     parts = spec.strip().split(":")
     kind = parts[0].strip().lower()
@@ -494,7 +528,14 @@ def parse(spec, *, vtol=DEFAULT_VTOL) -> Shaper:
     >>> parse(["zvdd:3.161:0.004", "zv:16.954:0.004"]).n_impulses
     8
     """
-    specs = [spec] if isinstance(spec, str) else list(spec)
+    if isinstance(spec, str):
+        specs = [spec]
+    elif isinstance(spec, (list, tuple)):
+        specs = list(spec)
+    else:
+        raise ShaperError(f"shaper spec = {_short(spec)}: must be a string TYPE:OMEGA[:ZETA] or "
+                          "a list of them, e.g. 'zvdd:3.161:0.004'")
+    vtol = _check_vtol(vtol)
     if not specs:
         raise ShaperError("shaper spec: empty list; give at least one TYPE:OMEGA[:ZETA]")
     out = None

@@ -8,7 +8,7 @@ import numpy as np
 
 from .._validate import as_float
 from ..errors import ShaperError
-from ._core import Shaper, residual_phasor
+from ._core import Shaper, damped_factor, residual_phasor
 
 #: A design mode counts as a zero of the shaper when V is below this.
 ZERO_TOL = 1e-9
@@ -16,6 +16,8 @@ ZERO_TOL = 1e-9
 DERIV_TOL = 1e-7
 #: The realisation must leave at most this residual at a zero-type design mode.
 GRID_TOL = 1e-9
+#: Most samples a shaper may span on the grid (beyond, ``dt`` is not a sample period).
+MAX_SAMPLES = 1e9
 #: Samples per damped period below which ``dt`` is refused.
 MIN_SAMPLES_PER_PERIOD = 4
 
@@ -24,8 +26,14 @@ def check_dt(shaper: Shaper, dt) -> float:
     """Validate ``dt`` against every design mode of ``shaper`` (Nyquist-type limit)."""
     dt = as_float("dt", dt, error=ShaperError, positive=True,
                   hint="pass the controller sample period in s")
+    with np.errstate(all="ignore"):
+        samples = shaper.duration / dt
+    if not samples <= MAX_SAMPLES:
+        raise ShaperError(f"dt = {dt:g} s: the shaper spans {samples:.3g} samples of dt "
+                          f"({shaper.duration:g} s), more than {MAX_SAMPLES:g}; give the "
+                          f"controller sample period in s")
     for om, ze in shaper.modes:
-        wd = om * math.sqrt(1.0 - ze * ze)
+        wd = om * damped_factor(ze)
         per = 2.0 * math.pi / wd / dt
         if per <= MIN_SAMPLES_PER_PERIOD:
             raise ShaperError(
@@ -40,7 +48,7 @@ def _zero_order(shaper: Shaper, om: float, ze: float) -> int:
     """Number of vanishing omega-derivatives of the residual phasor at a zero (Eq. 7)."""
     t, a = shaper.times, shaper.amplitudes
     tau = t - t[-1]
-    mag = complex(ze, math.sqrt(1 - ze * ze))
+    mag = complex(ze, damped_factor(ze))
     k = 0
     while k < 40:
         d = abs(residual_phasor(t, a, om, ze, k + 1))
@@ -54,7 +62,7 @@ def _zero_order(shaper: Shaper, om: float, ze: float) -> int:
 def _rows(idx, dt, om, ze, order):
     """Real rows of ``d^order/d omega^order sum_j x_j exp(a omega (t_j - t_ref))``, scaled."""
     tau = (idx - idx[-1]) * dt
-    a = complex(ze, math.sqrt(1 - ze * ze))
+    a = complex(ze, damped_factor(ze))
     e = np.exp(a * om * tau) * (a * om * tau) ** order / math.factorial(order)
     return e
 
@@ -79,7 +87,7 @@ def _constraints(shaper: Shaper, idx: np.ndarray, dt: float, max_order=None):
         else:
             # keep the value (and a zero slope, as at an EI hump) of the original residual:
             # sum x_j e^{a om (t_j - t_ref)} = c with |c| = V, phase of the original phasor
-            w_ref = complex(np.sum(a * np.exp(complex(ze, math.sqrt(1 - ze * ze)) * om
+            w_ref = complex(np.sum(a * np.exp(complex(ze, damped_factor(ze)) * om
                                               * (t - tref))))
             c = v * w_ref / abs(w_ref)
             e = _rows(idx, dt, om, ze, 0)
