@@ -35,7 +35,7 @@ from flexslew.controllers import VSOFC
 from flexslew.discretise import modal_zoh
 from flexslew.disturbance import Disturbance
 from flexslew.engine import simulate
-from flexslew.errors import DivergenceError, FlexslewError
+from flexslew.errors import DivergenceError, FlexslewError, SimulationError
 from flexslew.metrics import compute_metrics
 from flexslew.model import FlexibleSpacecraft
 from flexslew.reference import ReferenceModel
@@ -234,7 +234,10 @@ def check_plant_zoh(p):
     problem = check_plant(p)
     if problem:
         return problem
-    z = modal_zoh(p, 1e-3)          # a SimulationError (Nyquist, overdamped) is acceptable
+    try:
+        z = modal_zoh(p, 1e-3)
+    except SimulationError as exc:  # dt too coarse for the mode, or an overdamped mode: fine
+        return None if ("dt" in str(exc) or "overdamped" in str(exc)) else str(exc)
     if not _finite(z.Phi, z.Gam, z.T, z.Q):
         return "ZOH not finite"
     return None
@@ -635,7 +638,7 @@ def test_fuzz_on_grid(i, dt):
         problem = check_shaper(g, positive=False)
         if problem:
             return problem
-        k = g.times / dt
+        k = g.times / float(dt)
         if np.max(np.abs(k - np.rint(k))) > 1e-6:
             return "times off the grid"
         for m in s.modes:

@@ -18,6 +18,7 @@ is returned in those mass-normalised modes: ``M_qq = I``, ``K_qq = diag(omega^2)
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -79,10 +80,13 @@ class Appendage:
         for field, kw in checks.items():
             object.__setattr__(self, field, as_float(field, getattr(self, field),
                                                      error=ModelError, **kw))
-        with np.errstate(all="ignore"):
-            derived = (self.mass, self.frequency_scale,
-                       self.mass_per_length * (self.hub_radius + self.length) ** 3,
-                       self.tip_mass * (self.hub_radius + self.length) ** 2)
+        try:
+            with np.errstate(all="ignore"):
+                derived = (self.mass, self.frequency_scale,
+                           self.mass_per_length * (self.hub_radius + self.length) ** 3,
+                           self.tip_mass * (self.hub_radius + self.length) ** 2)
+        except (ZeroDivisionError, OverflowError):      # rho L^4 underflows, or a power overflows
+            derived = (math.nan,) * 4
         if not (np.all(np.isfinite(derived)) and self.frequency_scale > 0):
             raise ModelError(
                 f"length = {self.length}, mass_per_length = {self.mass_per_length}, EI = "

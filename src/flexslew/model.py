@@ -105,6 +105,11 @@ class FlexibleSpacecraft:
                 zeta = np.zeros(n)
             else:
                 zeta = np.atleast_1d(as_vector("damping", damping, error=ModelError))
+                bad = np.flatnonzero((zeta < 0) | (zeta >= 1))
+                if bad.size:
+                    i = int(bad[0])
+                    raise ModelError(f"damping[{i}] = {zeta[i]}: must be in [0, 1) (an "
+                                     f"underdamped mode); pass a damping ratio, not a percentage")
                 if zeta.size == 1:
                     zeta = np.full(n, float(zeta[0]))
                 if zeta.size != n:
@@ -172,13 +177,19 @@ class FlexibleSpacecraft:
             with np.errstate(all="ignore"):
                 A, B, _, _ = self.state_space()
                 g = self.nominal_input_gain()
-            ok = np.all(np.isfinite(A)) and np.all(np.isfinite(B)) and np.isfinite(g) and g > 0
+                Minv = np.linalg.inv(self.M)
+                # an inverse that does not invert (M numerically singular, e.g. J = 1e-300)
+                # gives finite but wrong state matrices: check M^-1 M = I
+                inv_err = np.max(np.abs(Minv @ self.M - np.eye(self.n_modes + 1)))
+            ok = (np.all(np.isfinite(A)) and np.all(np.isfinite(B)) and np.isfinite(g) and g > 0
+                  and inv_err <= 1e-6)
         except np.linalg.LinAlgError:
             ok = False
         if not ok:
             raise ModelError(
                 f"J = {self._J:.6g}, coupling, frequencies: the state matrices of Eq. 4 (M^-1 K, "
-                f"M^-1 b) are not finite, or b_hat is not positive; the data leave "
+                f"M^-1 b) are not finite or M is numerically singular (|M^-1 M - I| > 1e-6), or "
+                f"b_hat is not positive; the data leave "
                 f"the floating-point range, give J in kg m^2, couplings in sqrt(kg) m and "
                 f"frequencies in rad/s of realistic sizes")
 

@@ -44,7 +44,10 @@ def sensitivity(shaper: Shaper, omegas, zeta=0.0) -> np.ndarray:
         ``V`` at each frequency (SPEC §2 residual).
     """
     _check_shaper(shaper)
-    om = as_vector("omegas", omegas, error=ShaperError)
+    om = as_vector("omegas", omegas, error=ShaperError, hint="frequencies in rad/s")
+    if np.any(om < 0):
+        i = int(np.flatnonzero(om < 0)[0])
+        raise ShaperError(f"omegas[{i}] = {om[i]}: must be >= 0 rad/s")
     return np.asarray(shaper.residual_vibration(om, zeta), dtype=float)
 
 

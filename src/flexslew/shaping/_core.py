@@ -334,9 +334,18 @@ class Shaper:
         SPEC §2, from the paper's Eq. 6; computed by :func:`residual_phasor`.
         """
         zeta = check_mode(1.0, zeta)[1]
-        om = np.asarray(omega, dtype=float)
+        if isinstance(omega, (bool, np.bool_, str, bytes)) or omega is None:
+            raise ShaperError(f"omega = {omega!r}: must be a frequency in rad/s (a number or "
+                              "an array of numbers)")
+        try:
+            om = np.asarray(omega, dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            raise ShaperError(f"omega = {omega!r}: must be a frequency in rad/s") from None
         if not np.all(np.isfinite(om)):
             raise ShaperError("omega: must be finite (rad/s)")
+        if np.any(om < 0):
+            raise ShaperError(f"omega = {float(om[om < 0].flat[0])}: must be >= 0 rad/s (the "
+                              "residual vibration is defined for non-negative frequencies)")
         v = np.abs(residual_phasor(self._times, self._amplitudes, om, zeta))
         return float(v) if np.ndim(v) == 0 else v
 

@@ -179,7 +179,9 @@ def mzv(omega, zeta=0.0) -> Shaper:
     Kp = math.exp(-0.75 * zeta * math.pi / damped_factor(zeta))
     a1 = 1.0 - 1.0 / math.sqrt(2.0)
     a = np.array([a1, (math.sqrt(2.0) - 1.0) * Kp, a1 * Kp * Kp])
-    return _finish(np.array([0.0, 0.375, 0.75]) * Td, a, omega, zeta, "mzv")
+    with np.errstate(all="ignore"):
+        times = np.array([0.0, 0.375, 0.75]) * Td
+    return _finish(times, a, omega, zeta, "mzv")
 
 
 # --------------------------------------------------------------------------------------------
