@@ -740,7 +740,13 @@ def e2e_args(draw):
             "hold": draw(st.sampled_from([None, 0.01, 0.05, 100.0, 1e300])),
             "frequency": draw(st.one_of(st.floats(0.0, 10.0), st.sampled_from([1e6]))),
             "phase": draw(st.floats(-4.0, 4.0))}
-    return {"plant": (J, d, w, z), "actuator": act, "disturbance": dist}
+    unc = {"frequency_scale": draw(st.one_of(st.floats(0.5, 2.0), st.sampled_from([1e-3, 1e3]))),
+           "damping_scale": draw(st.floats(0.5, 2.0)), "J_scale": draw(st.floats(0.9, 2.0)),
+           "input_gain_amplitude": draw(st.sampled_from([0.0, 0.5, 0.999]))}
+    sens = {"theta_noise": draw(st.sampled_from([0.0, 1e-4, math.pi])),
+            "rate_noise": draw(st.sampled_from([0.0, 1e-4, 2 * math.pi]))}
+    return {"plant": (J, d, w, z), "actuator": act, "disturbance": dist, "uncertainty": unc,
+            "sensors": sens}
 
 
 def e2e_outcome(args):
@@ -749,6 +755,8 @@ def e2e_outcome(args):
         plant = FlexibleSpacecraft(*args["plant"])
         act = Actuator(**args["actuator"])
         dist = Disturbance(**args["disturbance"])
+        unc = Uncertainty(**args["uncertainty"])
+        sens = Sensors(**args["sensors"])
     except FlexslewError:
         return None, ""             # construction is fuzzed above; here only runs matter
     except Exception as exc:  # noqa: BLE001
@@ -757,13 +765,15 @@ def e2e_outcome(args):
         with warnings.catch_warnings():
             warnings.simplefilter("error", RuntimeWarning)
             r = simulate(plant, VSOFC(), duration=2.0, dt=0.01, actuator=act,
-                         disturbance=dist, seed=3, residual_after=1.0)
+                         disturbance=dist, uncertainty=unc, sensors=sens, seed=3,
+                         residual_after=1.0)
             m = r.metrics()
     except DivergenceError as exc:
         return (None, "") if "diverged" in str(exc) else (UNNAMED, str(exc))
     except FlexslewError as exc:
         named = any(k in str(exc) for k in ("dt", "mode", "damping", "frequen", "J", "plant",
-                                            "hold", "amplitude", "torque", "coupling"))
+                                            "hold", "amplitude", "torque", "coupling",
+                                            "uncertainty"))
         return (None, "") if named else (UNNAMED, str(exc))
     except Exception as exc:  # noqa: BLE001
         return TRACEBACK, f"{type(exc).__name__}: {str(exc)[:160]}"

@@ -267,6 +267,10 @@ def from_appendages(J_hub, appendage: Appendage, *, n_functions: int = 8,
                          f"(a Ritz model has at most n_functions modes)")
     nq = (4 * n + 40) if quadrature_points is None else _as_count(
         "quadrature_points", quadrature_points, hi=MAX_QUADRATURE)
+    if nq < n + 2:
+        raise ModelError(f"quadrature_points = {nq}: must be >= n_functions + 2 = {n + 2} (Gauss-"
+                         f"Legendre with fewer points cannot integrate the mass matrix of "
+                         f"{n} functions); leave it unset for the default 4 n_functions + 40")
     if damping is not None and appendage.kelvin_voigt > 0:
         raise ModelError("damping and appendage.kelvin_voigt were both given: use modal "
                          "damping ratios or the Kelvin-Voigt coefficient, not both")
@@ -283,11 +287,18 @@ def from_appendages(J_hub, appendage: Appendage, *, n_functions: int = 8,
         raise ModelError(f"J_hub = {J_hub}, appendage = {appendage!r}: the assumed-modes "
                          f"matrices are not finite (J = {J:.3g}); give SI values of a "
                          f"realistic size")
-    if ap.kelvin_voigt > 0:
-        k2 = omega ** 2
-        return FlexibleSpacecraft(J, delta, M_qq=np.eye(keep), K_qq=np.diag(k2),
-                                  C_qq=np.diag(ap.kelvin_voigt / EI * k2), name=name)
-    return FlexibleSpacecraft(J, delta, omega, damping, name=name)
+    try:
+        if ap.kelvin_voigt > 0:
+            k2 = omega ** 2
+            return FlexibleSpacecraft(J, delta, M_qq=np.eye(keep), K_qq=np.diag(k2),
+                                      C_qq=np.diag(ap.kelvin_voigt / EI * k2), name=name)
+        return FlexibleSpacecraft(J, delta, omega, damping, name=name)
+    except ModelError as exc:
+        if damping is not None and str(exc).startswith("damping"):
+            raise
+        raise ModelError(f"from_appendages(J_hub = {J_hub}, {appendage!r}, n_functions = {n}, "
+                         f"quadrature_points = {nq}) gives an invalid plant: {exc}; check the "
+                         f"appendage data, or raise quadrature_points") from None
 
 
 def _ritz(J_hub, ap, n, keep, nq, basis):

@@ -147,7 +147,7 @@ def _block_zoh(alpha: float, beta: float, g: np.ndarray, dt: float):
     lambda * g``: the rate form ``(e^{lambda dt} - 1) / lambda`` with its limit ``dt`` as
     ``lambda -> 0``. When ``|lambda dt| < SERIES_BELOW``, or when ``alpha^2 + beta^2`` would
     leave the float range, it is evaluated as ``dt * phi1(lambda dt)``, ``phi1(z) = (e^z -
-    1)/z = sum z^k / (k+1)!`` (four terms: error below ``|z|^4 / 120``), which never divides
+    1)/z = sum z^k / (k+1)!`` (five terms: truncation below ``|z|^5 / 720``), which never divides
     by a tiny or huge ``lambda``.
     """
     z = complex(alpha * dt, -beta * dt)
