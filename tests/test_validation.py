@@ -169,6 +169,19 @@ def test_reference_gains_that_leave_the_float_range_name_the_input(kw, name):
         ReferenceModel(**kw).trajectory(FlexibleSpacecraft.paper(), np.ones(11), 0.01)
 
 
+@pytest.mark.parametrize("bw, rigid", [(1e8, False), (1e10, False), (1e12, True)])
+def test_a_reference_too_stiff_for_dt_is_refused(bw, rigid):
+    # bandwidth 1e20 used to give theta_m ~ 1e-24 for a unit step (silently wrong): the
+    # sampled law must keep the target at rest, Phi x* + Gam r = x*.
+    with pytest.raises(SimulationError, match="too stiff"):
+        ReferenceModel(target=1.0, bandwidth=bw, rigid=rigid).trajectory(
+            FlexibleSpacecraft.paper(), np.ones(11), 0.01)
+    # the same law sampled finely enough is accepted and settles on the target
+    ok = ReferenceModel(target=1.0, bandwidth=1e3, rigid=rigid).trajectory(
+        FlexibleSpacecraft.paper(), np.ones(11), 0.01)
+    assert abs(ok["theta_m"][-1] - 1.0) < 1e-3
+
+
 def test_reference_options_are_strict():
     for bad in ("false", 0, 1, None):
         with pytest.raises(SimulationError, match="rigid"):

@@ -18,6 +18,11 @@ from .errors import SimulationError
 from .model import FlexibleSpacecraft
 
 
+#: Largest per-sample drift from rest on the target (relative to the slew) that the sampled
+#: reference may show; see :meth:`ReferenceModel.trajectory`.
+REST_TOL = 1e-6
+
+
 @dataclass(frozen=True)
 class ReferenceModel:
     """Parameters of the reference model.
@@ -137,6 +142,19 @@ class ReferenceModel:
                 f"reference model: its sampled form (the ZOH of the closed loop at dt = {dt} s) "
                 f"is not finite for kp = {kp:.6g}, kd = {kd:.6g} (bandwidth = {self.bandwidth}, "
                 f"damping = {self.damping}); reduce the bandwidth or the gains")
+        # An independent check of the sampled law: at rest on the target (theta = r, all else
+        # 0) the continuous reference stays there, so Phi x* + Gam r = x* exactly. A stiff law
+        # (omega_r dt >> 1) breaks this in the matrix exponential long before it overflows.
+        rest = Phi[:, i_th] + Gam
+        rest[i_th] -= 1.0
+        drift = float(np.max(np.abs(rest)))
+        if not drift <= REST_TOL:
+            raise SimulationError(
+                f"reference model: the sampled law does not hold the target at rest (error "
+                f"{drift:.3g} of the slew per sample, tolerance {REST_TOL:g}) for kp = {kp:.6g}, "
+                f"kd = {kd:.6g} at dt = {dt} s (bandwidth = {self.bandwidth}, damping = "
+                f"{self.damping}): the law is too stiff for the sample period; reduce the "
+                f"bandwidth or the gains, or dt")
         from ._kernels import lti_states
         x = lti_states(np.ascontiguousarray(Phi), np.ascontiguousarray(Gam),
                        np.ascontiguousarray(r_s, dtype=float))
