@@ -387,7 +387,7 @@ def test_fuzz_from_appendages(args):
 # reference model
 # --------------------------------------------------------------------------------------------
 REF_SPEC = {"target": real(), "bandwidth": real(0, lo_open=True),
-            "damping": real(0, lo_open=True), "n_modes": integer(0, 10 ** 6),
+            "damping": real(0, lo_open=True), "n_modes": integer(0, math.inf),
             "rigid": boolean, "kp": optional(real(0, lo_open=True)),
             "kd": optional(real(0, lo_open=True))}
 

@@ -414,12 +414,16 @@ class FlexibleSpacecraft:
         if n == 0:
             return np.zeros(0), np.zeros((1, 0))
         Ms = self._Mqq - np.outer(self._delta, self._delta) / self._J
-        mu, Q = eigh(0.5 * (Ms + Ms.T), self._Kqq)
+        try:
+            with np.errstate(all="ignore"):
+                mu, Q = eigh(0.5 * (Ms + Ms.T), self._Kqq)
+        except np.linalg.LinAlgError:
+            mu, Q = np.full(n, np.nan), np.full((n, n), np.nan)
         mu, Q = mu[::-1], Q[:, ::-1]                 # descending 1/omega^2 = ascending omega
         if not (np.all(np.isfinite(mu)) and mu[-1] > 0):
             raise ModelError(
                 f"{self!r}: the free-free modes cannot be computed to accuracy (1/omega^2 = "
-                f"{mu[-1]:.3g} is not positive): the constrained frequencies span "
+                f"{mu[-1]:.3g}, not a positive number): the constrained frequencies span "
                 f"{np.ptp(np.log10(np.diag(self._Kqq))) / 2:.3g} decades with strong coupling; "
                 f"drop the stiffest modes (plant.truncated) or give frequencies of a "
                 f"realistic range")
