@@ -113,6 +113,20 @@ def _gram_factor(Q, R):
 
 
 @njit(cache=True, nogil=True)
+def hold_coefficients(a, dt):
+    """``(exp(-a dt), (1 - exp(-a dt)) / a)``: ``x' = -a x + v`` over one sample, ``v`` held.
+
+    The second coefficient as ``dt * phi(a dt)``, ``phi(h) = -expm1(-h) / h`` (``phi(0) = 1``):
+    correctly rounded for every ``a > 0``, and exactly ``dt`` in the limit ``a -> 0``, where
+    ``(1 - exp(-a dt)) / a`` cancels to 0 (``a dt`` below 1.1e-16) and loses ``log10(1 / (a dt))``
+    digits before that.
+    """
+    h = a * dt
+    phi = 1.0 if h == 0.0 else -math.expm1(-h) / h
+    return math.exp(-h), dt * phi
+
+
+@njit(cache=True, nogil=True)
 def _law(cp):
     """The controller parameters of ``cp`` as scalars (layout: controllers/*.as_array)."""
     return (cp[0], cp[1], cp[2], cp[3], cp[4], cp[5], cp[6], cp[7], cp[8] > 0.5, cp[9],
@@ -374,10 +388,8 @@ def closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, xi0,
             if R[r, r, s] != 0.0:
                 r0 = r
     if ctype == VSOFC:
-        ew = math.exp(-cp[1] * dt)
-        cw = (1.0 - ew) / cp[1]
-        es = math.exp(-cp[11] * dt)
-        cs = (1.0 - es) / cp[11]
+        ew, cw = hold_coefficients(cp[1], dt)
+        es, cs = hold_coefficients(cp[11], dt)
         w0 = cp[12]
     else:
         ew = cw = es = cs = w0 = 0.0

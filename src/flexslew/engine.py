@@ -13,7 +13,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ._validate import as_float
+from ._validate import _short, as_float, as_int
 from .actuator import Actuator, Sensors
 from .controllers import PIDAntiWindup, VSOFC
 from .discretise import modal_zoh
@@ -50,18 +50,78 @@ def steps_for(duration: float, dt: float) -> int:
 
 def _check_controller(controller):
     if not isinstance(controller, (PIDAntiWindup, VSOFC)):
-        raise SimulationError(f"controller = {controller!r}: must be a PIDAntiWindup or VSOFC")
+        raise SimulationError(f"controller = {_short(controller)}: must be a PIDAntiWindup or "
+                              f"VSOFC")
+
+
+#: Seeds are non-negative and below 2**63: NumPy's SeedSequence takes any non-negative integer,
+#: but a seed is stored with the result and in campaign tables as an int64.
+SEED_LIMIT = 2 ** 63
+
+
+def check_seed(seed, name: str = "seed") -> int:
+    """``seed`` as an int in ``[0, 2**63)``, or a ``SimulationError`` naming it."""
+    return as_int(name, seed, error=SimulationError, lo=0, hi=SEED_LIMIT - 1,
+                  hint="a seed is an integer 0 <= seed < 2**63 (NumPy's default_rng)")
+
+
+#: The parts of a run, the class each must be, and how to get a default.
+_PARTS = {"uncertainty": Uncertainty, "actuator": Actuator, "disturbance": Disturbance,
+          "sensors": Sensors}
+
+
+def _check_part(name: str, value):
+    cls = _PARTS[name]
+    if not isinstance(value, cls):
+        raise SimulationError(f"{name} = {_short(value)}: must be a flexslew.{cls.__name__} "
+                              f"(or None for the default {cls.__name__}())")
+    return value
+
+
+def _check_shaper(shaper):
+    from .shaping import Shaper
+
+    if shaper is not None and not isinstance(shaper, Shaper):
+        fix = (f"build one with flexslew.shaping.parse({shaper!r})" if isinstance(shaper, str)
+               else "build one with flexslew.shaping.parse('TYPE:OMEGA[:ZETA]') or a design "
+                    "function such as flexslew.shaping.zvd(omega, zeta)")
+        raise SimulationError(f"shaper = {_short(shaper)}: must be a flexslew.shaping.Shaper or "
+                              f"None (unshaped); {fix}")
+
+
+def _check_residual_after(residual_after, duration: float) -> float:
+    """The residual-energy window start: ``None`` is RESIDUAL_AFTER, or no window (NaN) for a
+    run shorter than that; a value given must lie within the run."""
+    if residual_after is None:
+        return RESIDUAL_AFTER
+    x = as_float("residual_after", residual_after, error=SimulationError, nonnegative=True,
+                 hint="the start of the residual-vibration window in s")
+    if x > duration:
+        raise SimulationError(f"residual_after = {x} s: must be <= duration = {duration} s "
+                              f"(the window starts inside the run); pass a smaller "
+                              f"residual_after or a longer duration")
+    return x
 
 
 @dataclass(frozen=True)
 class Sample:
-    """What varies between the runs of a batch (one Monte Carlo sample)."""
+    """What varies between the runs of a batch (one Monte Carlo sample).
+
+    Each field must be an instance of its class (``None`` is read as the default); ``seed`` an
+    integer ``0 <= seed < 2**63``.
+    """
 
     uncertainty: Uncertainty = field(default_factory=Uncertainty)
     actuator: Actuator = field(default_factory=Actuator)
     disturbance: Disturbance = field(default_factory=Disturbance)
     sensors: Sensors = field(default_factory=Sensors)
     seed: int = 0
+
+    def __post_init__(self):
+        for name, cls in _PARTS.items():
+            v = getattr(self, name)
+            object.__setattr__(self, name, cls() if v is None else _check_part(name, v))
+        object.__setattr__(self, "seed", check_seed(self.seed))
 
 
 @dataclass
@@ -98,13 +158,15 @@ def _shaped_command(shaper, target: float, steps: int, dt: float) -> np.ndarray:
 
 def _prepare_common(nominal, controller, reference, shaper, duration, dt):
     if not isinstance(nominal, FlexibleSpacecraft):
-        raise SimulationError(f"plant = {nominal!r}: must be a FlexibleSpacecraft")
+        raise SimulationError(f"plant = {_short(nominal)}: must be a FlexibleSpacecraft")
     _check_controller(controller)
     steps = steps_for(duration, dt)
     dt = float(dt)
     reference = ReferenceModel() if reference is None else reference
     if not isinstance(reference, ReferenceModel):
-        raise SimulationError(f"reference = {reference!r}: must be a ReferenceModel or None")
+        raise SimulationError(f"reference = {_short(reference)}: must be a "
+                              f"flexslew.ReferenceModel or None (the paper's default)")
+    _check_shaper(shaper)
     rs = _shaped_command(shaper, reference.target, steps, dt)
     ref = reference.trajectory(nominal, rs, dt)
     ref["r_s"] = rs
@@ -185,7 +247,7 @@ def simulate(plant: FlexibleSpacecraft, controller, *, reference: ReferenceModel
              shaper=None, duration: float = 60.0, dt: float = 1e-3,
              actuator: Actuator | None = None, disturbance: Disturbance | None = None,
              uncertainty: Uncertainty | None = None, sensors: Sensors | None = None,
-             seed: int = 0, residual_after: float = RESIDUAL_AFTER) -> SimResult:
+             seed: int = 0, residual_after: float | None = None) -> SimResult:
     """Simulate one slew of the flexible spacecraft under ``controller``.
 
     Parameters
@@ -208,8 +270,16 @@ def simulate(plant: FlexibleSpacecraft, controller, *, reference: ReferenceModel
         Default none: the true plant is the nominal one, ``D_B = 0``.
     sensors : Sensors, optional
         Default perfect.
-    seed : int
-        Seed of every random draw of the run (disturbance, sensor noise); stored in the result.
+    seed : int, default 0
+        Seed of every random draw of the run (disturbance, sensor noise), ``0 <= seed < 2**63``;
+        stored in the result.
+    residual_after : float, optional
+        Start of the residual-vibration window, s, within ``[0, duration]``. Default: 30 s
+        (``metrics.RESIDUAL_AFTER``); a run shorter than that then has no window (its
+        ``residual_energy`` is NaN).
+
+    Every argument is checked: a wrong type or value (``actuator=0``, ``shaper="zv:3"``,
+    ``seed=-1``) raises a ``SimulationError`` naming it, never a silent default.
 
     Returns
     -------
@@ -220,9 +290,12 @@ def simulate(plant: FlexibleSpacecraft, controller, *, reference: ReferenceModel
     SimulationError
         Bad ``dt``/``duration``; ``DivergenceError`` if the state becomes non-finite.
     """
-    sample = Sample(uncertainty=uncertainty or Uncertainty(), actuator=actuator or Actuator(),
-                    disturbance=Disturbance() if disturbance is None else disturbance,
-                    sensors=sensors or Sensors(), seed=int(seed))
+    sample = Sample(uncertainty=uncertainty, actuator=actuator, disturbance=disturbance,
+                    sensors=sensors, seed=seed)      # checks each part and the seed
+    dt = as_float("dt", dt, error=SimulationError, positive=True, hint="the sample period in s")
+    residual_after = _check_residual_after(
+        residual_after, as_float("duration", duration, error=SimulationError, positive=True,
+                                 hint="the simulated time in s"))
     r = _run(plant, controller, [sample], reference=reference, shaper=shaper,
              duration=duration, dt=dt, record_xi=True)
     steps = r["steps"]
@@ -250,24 +323,35 @@ def simulate(plant: FlexibleSpacecraft, controller, *, reference: ReferenceModel
         plant=plant, true_plant=r["plants"][0], controller=controller,
         reference=r["reference"], shaper=shaper, actuator=sample.actuator,
         disturbance_model=sample.disturbance, uncertainty=sample.uncertainty,
-        sensors=sample.sensors, dt=float(dt), duration=float(duration), seed=int(seed),
+        sensors=sample.sensors, dt=float(dt), duration=float(duration), seed=sample.seed,
         residual_after=float(residual_after))
 
 
 def simulate_batch(plant: FlexibleSpacecraft, controller, samples: Sequence[Sample], *,
                    reference: ReferenceModel | None = None, shaper=None,
                    duration: float = 60.0, dt: float = 1e-3,
-                   residual_after: float = RESIDUAL_AFTER) -> BatchResult:
+                   residual_after: float | None = None) -> BatchResult:
     """Run many samples (true plants, actuators, disturbances, seeds) in one compiled call.
 
     Every sample gives exactly the metrics that ``simulate`` gives for the same inputs (the
     same arithmetic in the same order). A diverged sample gets NaN metrics and an error text.
+    ``residual_after`` as in :func:`simulate`; ``samples`` a non-empty sequence of ``Sample``.
     """
     from ._kernels import metrics_kernel
 
+    if isinstance(samples, (Sample, str, bytes)) or not hasattr(samples, "__iter__"):
+        raise SimulationError(f"samples = {_short(samples)}: must be a sequence of "
+                              f"flexslew.Sample; wrap one sample in a list")
     samples = list(samples)
     if not samples:
         raise SimulationError("samples: empty; pass at least one Sample")
+    for i, s in enumerate(samples):
+        if not isinstance(s, Sample):
+            raise SimulationError(f"samples[{i}] = {_short(s)}: must be a flexslew.Sample")
+    dt = as_float("dt", dt, error=SimulationError, positive=True, hint="the sample period in s")
+    residual_after = _check_residual_after(
+        residual_after, as_float("duration", duration, error=SimulationError, positive=True,
+                                 hint="the simulated time in s"))
     # a batch of one takes the single-run loop (it records the modal states for the energy
     # pass): the same arithmetic either way, faster than the phase form for one sample
     r = _run(plant, controller, samples, reference=reference, shaper=shaper,

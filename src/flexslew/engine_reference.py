@@ -135,11 +135,20 @@ def simulate_reference(plant: FlexibleSpacecraft, controller, *,
         r_s = (np.full(steps + 1, target) if shaper is None
                else np.asarray(shaper.on_grid(dt).step(t, target), dtype=float))
         dist = disturbance.sequence(steps + 1, dt, np.random.default_rng(seed))
-        Aaug = np.zeros((nx + nm, nx + nm))
+        # y = [x, x_m, w, gamma]: the controller's filter states w and gamma are integrated by
+        # DOP853 too, with their inputs held over the sample (w' = -lam0 w + a|S| + d*,
+        # gamma' = -sigma gamma + b_hat (T - u_c)): no closed-form hold coefficients shared
+        # with the kernel (their small-rate limit is tested against this path)
+        ny = nx + nm + 2
+        Aaug = np.zeros((ny, ny))
         Aaug[:nx, :nx] = A
-        Aaug[nx:, nx:] = Am
-        Aaug[nx:, nx + im_th] -= kpm * Bm        # T_m = kp (r_s - theta_m) - kd theta_m'
-        Aaug[nx:, nx + im_rt] -= kdm * Bm
+        Aaug[nx:nx + nm, nx:nx + nm] = Am
+        Aaug[nx:nx + nm, nx + im_th] -= kpm * Bm        # T_m = kp (r_s - theta_m) - kd theta_m'
+        Aaug[nx:nx + nm, nx + im_rt] -= kdm * Bm
+        if not pid:
+            Aaug[nx + nm, nx + nm] = -c.lam0
+            if c.compensator:
+                Aaug[nx + nm + 1, nx + nm + 1] = -c.sigma
         x = np.zeros(nx)
         xm = np.zeros(nm)
         integ = w = gam = Tprev = 0.0
@@ -170,23 +179,22 @@ def simulate_reference(plant: FlexibleSpacecraft, controller, *,
             X[k] = x
             if k == steps:
                 break
+            vw = vg = 0.0
             if pid:
                 integ += dt * (c.ki * e + inv_tt * (T - uc))
             else:
-                # w' = -lam0 w + a|S| + d*, gamma' = -sigma gamma + b_hat (T - u_c), inputs held
-                ew = math.exp(-c.lam0 * dt)
-                w = ew * w + (1.0 - ew) / c.lam0 * (c.a * abs(S) + c.d_star)
-                if c.compensator:
-                    es = math.exp(-c.sigma * dt)
-                    gam = es * gam + (1.0 - es) / c.sigma * b_hat * (T - uc)
+                vw = c.a * abs(S) + c.d_star
+                vg = b_hat * (T - uc) if c.compensator else 0.0
             u = (1.0 + D_B(t[k])) * T + dist[k]
-            baug = np.concatenate([B * u, Bm * kpm * r_s[k]])
+            baug = np.concatenate([B * u, Bm * kpm * r_s[k], [vw, vg]])
             sol = solve_ivp(lambda _t, y: Aaug @ y + baug, (t[k], t[k + 1]),
-                            np.concatenate([x, xm]), method="DOP853", rtol=rtol, atol=atol)
+                            np.concatenate([x, xm, [w, gam]]), method="DOP853", rtol=rtol,
+                            atol=atol)
             if not sol.success or not np.all(np.isfinite(sol.y[:, -1])):
                 raise SimulationError(f"reference integration failed at t = {t[k]:g} s: "
                                       f"{sol.message}")
-            x, xm = sol.y[:nx, -1], sol.y[nx:, -1]
+            x, xm = sol.y[:nx, -1], sol.y[nx:nx + nm, -1]
+            w, gam = sol.y[nx + nm, -1], sol.y[nx + nm + 1, -1]
         disturbance_series = dist
         command = r_s
     else:

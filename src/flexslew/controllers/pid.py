@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import as_float
 from ..errors import ControllerError
+from .base import MAX_PARAM, flag, param
 
 
 @dataclass(frozen=True)
@@ -47,12 +47,15 @@ class PIDAntiWindup:
 
     def __post_init__(self):
         for name in ("kp", "ki", "kd"):
-            object.__setattr__(self, name, as_float(name, getattr(self, name),
-                                                    error=ControllerError, nonnegative=True,
-                                                    hint="PID gains are non-negative"))
-        object.__setattr__(self, "tracking_time",
-                           as_float("tracking_time", self.tracking_time, error=ControllerError,
-                                    positive=True, hint="the anti-windup time constant in s"))
+            object.__setattr__(self, name, param(name, getattr(self, name), nonnegative=True,
+                                                 hint="PID gains are non-negative"))
+        tt = param("tracking_time", self.tracking_time, positive=True,
+                   hint="the anti-windup time constant in s")
+        if tt < 1.0 / MAX_PARAM:       # the law uses 1 / tracking_time
+            raise ControllerError(f"tracking_time = {tt!r}: must be >= {1 / MAX_PARAM:g} s "
+                                  f"(the law multiplies by 1 / tracking_time)")
+        object.__setattr__(self, "tracking_time", tt)
+        object.__setattr__(self, "anti_windup", flag("anti_windup", self.anti_windup))
 
     @property
     def name(self) -> str:

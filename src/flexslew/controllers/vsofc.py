@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import as_float
 from ..errors import ControllerError
+from .base import MAX_AMPLIFICATION, choice, flag, param
 
 
 @dataclass(frozen=True)
@@ -87,21 +87,27 @@ class VSOFC:
                "eta": "the reaching margin eta must be > 0 (Eq. 30)",
                "beta": "the tanh slope beta must be > 0 (Eq. 45)"}
         for name, hint in pos.items():
-            object.__setattr__(self, name, as_float(name, getattr(self, name),
-                                                    error=ControllerError, positive=True,
-                                                    hint=hint))
+            object.__setattr__(self, name, param(name, getattr(self, name), positive=True,
+                                                 hint=hint))
         for name in ("a", "d_star", "H", "Pi", "delta_bar", "w0"):
-            object.__setattr__(self, name, as_float(name, getattr(self, name),
-                                                    error=ControllerError, nonnegative=True,
-                                                    hint="Theorem 1 needs non-negative bounds"))
-        dB = as_float("delta_B", self.delta_B, error=ControllerError, nonnegative=True)
+            object.__setattr__(self, name, param(name, getattr(self, name), nonnegative=True,
+                                                 hint="Theorem 1 needs non-negative bounds"))
+        dB = param("delta_B", self.delta_B, nonnegative=True)
         if not dB < 1.0:
             raise ControllerError(f"delta_B = {dB}: must satisfy 0 <= delta_B < 1 (Eq. 39 "
                                   f"divides by 1 - delta_B); the paper's 'delta_B = 1' is read "
                                   f"as a bound below 1, see docs/reproduction.md")
+        if 1.0 - dB < 1.0 / MAX_AMPLIFICATION:
+            raise ControllerError(f"delta_B = {dB!r}: must be <= 1 - {1 / MAX_AMPLIFICATION:g} "
+                                  f"(Eq. 39 amplifies the switching gain by 1 / (1 - delta_B) "
+                                  f"= {1 / (1 - dB):.3g}, beyond {MAX_AMPLIFICATION:g} the "
+                                  f"rounding of delta_B itself decides the gain); use a "
+                                  f"smaller delta_B")
         object.__setattr__(self, "delta_B", dB)
-        if self.switching not in ("sign", "tanh"):
-            raise ControllerError(f"switching = {self.switching!r}: must be 'sign' or 'tanh'")
+        object.__setattr__(self, "switching", choice("switching", self.switching,
+                                                     ("sign", "tanh")))
+        for name in ("compensator", "feedforward"):
+            object.__setattr__(self, name, flag(name, getattr(self, name)))
 
     @property
     def name(self) -> str:
