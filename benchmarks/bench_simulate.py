@@ -319,6 +319,100 @@ def measure(short: float, repeat: int):
     return res
 
 
+# --- per-step cost of each built-in controller (issue 10: no built-in slower by > 5 %) -----------
+BUILTINS = {
+    "pid_awc": "fs.PIDAntiWindup()",
+    "vsofc_sign": "fs.VSOFC()",
+    "vsofc_sc_sign": "fs.VSOFC(compensator=True)",
+    "vsofc_sc_tanh": "fs.VSOFC(compensator=True, switching='tanh')",
+}
+BATCH = 32
+
+
+def measure_builtins(repeat: int = 7, duration: float = 20.0) -> dict:
+    """Kernel ns per step (single run) and per sample-step (batch of 32) of each built-in.
+
+    The compiled ``closed_loop`` call of a ``simulate`` / ``simulate_batch`` is captured and
+    timed alone (best of ``repeat``); importable by a baseline checkout (only public names and
+    ``_kernels.closed_loop`` are used), so ``--baseline SRC`` measures the old code in the same
+    run.
+    """
+    import flexslew as fs
+    import flexslew._kernels as K
+    from flexslew.shaping import paper_shaper
+
+    plant = fs.FlexibleSpacecraft.paper()
+    steps = int(round(duration / DT))
+    kw = dict(shaper=paper_shaper(), duration=duration, dt=DT)
+    samples = [fs.Sample(seed=i, uncertainty=fs.Uncertainty(frequency_scale=0.9 + 0.005 * i),
+                         actuator=fs.Actuator(torque_limit=0.4 + 0.01 * i))
+               for i in range(BATCH)]
+    out = {}
+    for name, make in BUILTINS.items():
+        ctl = eval(make, {"fs": fs})
+        for form, run, per in (("single", lambda: fs.simulate(plant, ctl, **kw), steps),
+                               ("batch", lambda: fs.simulate_batch(plant, ctl, samples, **kw),
+                                steps * BATCH)):
+            cap = {}
+            real = K.closed_loop
+
+            def spy(*a):
+                cap["a"] = a
+                return real(*a)
+            K.closed_loop = spy
+            try:
+                run()
+            finally:
+                K.closed_loop = real
+            a = cap["a"]
+
+            def kernel():
+                a[-1][:] = -1
+                real(*a)
+            kernel()
+            t, _ = best(kernel, repeat)
+            out[f"{name}_{form}"] = t / per * 1e9
+    return out
+
+
+BASELINE_CHILD = r"""
+import json, sys
+sys.path.insert(0, {bench_dir!r})
+import bench_simulate as b
+print(json.dumps(b.measure_builtins({repeat}, {duration})))
+"""
+
+
+def measure_baseline(src: str, repeat: int, duration: float) -> dict:
+    """``measure_builtins`` of the package at ``src`` (e.g. the main checkout's ``src``), in a
+    fresh process with its own Numba cache directory."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, PYTHONPATH=src, NUMBA_CACHE_DIR=cache,
+                   PYTHONDONTWRITEBYTECODE="1")
+        code = BASELINE_CHILD.format(bench_dir=os.path.dirname(os.path.abspath(__file__)),
+                                     repeat=repeat, duration=duration)
+        run = subprocess.run([sys.executable, "-c", code], env=env, check=True,
+                             capture_output=True, text=True)
+    return json.loads(run.stdout.splitlines()[-1])
+
+
+def builtins_side_by_side(baseline: str | None, repeat: int = 7, duration: float = 20.0,
+                          rounds: int = 3) -> dict:
+    """This checkout's per-step costs and (with ``baseline``) the old code's, interleaved over
+    ``rounds`` (best of all rounds each), so both see the same machine load."""
+    new, old = {}, {}
+    for _ in range(rounds):
+        for d, m in ((new, measure_builtins(repeat, duration)),
+                     (old, measure_baseline(baseline, repeat, duration) if baseline else {})):
+            for k, v in m.items():
+                d[k] = min(d.get(k, math.inf), v)
+    res = {"builtin_ns_per_step": new}
+    if baseline:
+        res["baseline_builtin_ns_per_step"] = old
+        res["builtin_over_baseline"] = {k: new[k] / old[k] for k in new if k in old}
+    return res
+
+
 def show(res):
     from rich.console import Console
     from rich.table import Table
@@ -388,8 +482,17 @@ def main(argv=None):
     ap.add_argument("--short", type=float, default=5.0,
                     help="horizon of the sampled DOP853 comparison, s (default 5)")
     ap.add_argument("--repeat", type=int, default=15, help="warm repeats (best of)")
+    ap.add_argument("--baseline", metavar="SRC", default=None,
+                    help="also time the built-in controllers of the package at SRC (e.g. "
+                         "/path/to/main/src) in the same run: builtin_over_baseline")
+    ap.add_argument("--builtins-only", action="store_true",
+                    help="only the per-step cost of the built-in controllers")
     args = ap.parse_args(argv)
+    if args.builtins_only:
+        print(json.dumps(builtins_side_by_side(args.baseline), indent=2))
+        return
     res = measure(args.short, args.repeat)
+    res.update(builtins_side_by_side(args.baseline))
     if args.json:
         print(json.dumps(res, indent=2))
     else:

@@ -362,3 +362,53 @@ def test_rigid_reference_matches_sampled_reference_path():
     assert _max_err(r.theta, ref.theta) <= 1e-9
     assert _max_err(r.theta_ref, ref.theta_ref) <= 1e-9
     assert _max_err(r.q, ref.q) <= 1e-9
+
+
+# --- every controller, every actuator option: a single run is its batch row, bit for bit ------
+_MATRIX_CONTROLLERS = {
+    "pid_awc": PIDAntiWindup(**PID_GAINS),
+    "pid_plain": PIDAntiWindup(**PID_GAINS, anti_windup=False),
+    **{f"vsofc_{sw}_{'sc' if comp else 'nosc'}_{'ff' if ff else 'noff'}":
+       VSOFC(**VS, switching=sw, compensator=comp, feedforward=ff, a=0.2, d_star=0.01, H=0.1,
+             w0=0.05)
+       for sw in ("sign", "tanh") for comp in (False, True) for ff in (False, True)},
+}
+_MATRIX_ACTUATORS = {
+    "saturation": Actuator(),
+    "asymmetric": Actuator(torque_limit=0.3, u_min=-0.2),
+    "rate_limit": Actuator(rate_limit=0.8),
+    "lag": Actuator(lag=0.05),
+    "rate_and_lag": Actuator(rate_limit=0.8, lag=0.05),
+}
+
+
+@pytest.mark.parametrize("actuator", list(_MATRIX_ACTUATORS), ids=list(_MATRIX_ACTUATORS))
+@pytest.mark.parametrize("controller", list(_MATRIX_CONTROLLERS), ids=list(_MATRIX_CONTROLLERS))
+def test_single_run_is_its_batch_row_for_every_option(controller, actuator):
+    # Truth: the two loop forms call the same inlined law, actuator and plant step
+    # (_kernels._control/_actuate/_update/_advance), so every series of a single run equals its
+    # row of a batch bit for bit; the batch mixes sensor noise and D_B(t) on and off.
+    from flexslew.engine import _run
+    from flexslew.actuator import Sensors
+
+    c, act = _MATRIX_CONTROLLERS[controller], _MATRIX_ACTUATORS[actuator]
+    noisy = Sensors(theta_noise=1e-4, rate_noise=1e-4)
+    samples = [Sample(seed=1, actuator=act),
+               Sample(seed=2, actuator=act, sensors=noisy),
+               Sample(seed=3, actuator=act, uncertainty=Uncertainty.paper()),
+               Sample(seed=4, actuator=act, sensors=noisy, uncertainty=Uncertainty.paper())]
+    kw = dict(reference=REF, shaper=paper_shaper(), duration=3.0, dt=1e-3)
+    batch = _run(PLANT, c, samples, record_xi=False, **kw)
+    assert np.all(batch["status"] == -1)
+    saturated = False
+    for j, s in enumerate(samples):
+        one = _run(PLANT, c, [s], record_xi=False, **kw)      # B = 1 without record: batch form
+        rec = simulate(PLANT, c, uncertainty=s.uncertainty, actuator=s.actuator,
+                       sensors=s.sensors, seed=s.seed, **kw)   # the single-run form
+        series = dict(theta=rec.theta, theta_rate=rec.theta_rate, torque_command=rec.torque_command,
+                      torque=rec.torque, S=rec.S, gamma=rec.gamma, energy=rec.energy)
+        for (name, single), b, o in zip(series.items(), batch["outs"], one["outs"]):
+            assert np.array_equal(single, b[:, j], equal_nan=True), (name, j)
+            assert np.array_equal(single, o[:, 0], equal_nan=True), (name, j)
+        saturated |= bool(np.any(rec.torque != rec.torque_command))
+    assert saturated                              # the actuator option is exercised

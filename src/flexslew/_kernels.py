@@ -127,27 +127,105 @@ def hold_coefficients(a, dt):
 
 
 @njit(cache=True, nogil=True)
-def _law(cp):
+def _params(cp):
     """The controller parameters of ``cp`` as scalars (layout: controllers/*.as_array)."""
     return (cp[0], cp[1], cp[2], cp[3], cp[4], cp[5], cp[6], cp[7], cp[8] > 0.5, cp[9],
             cp[10] > 0.5, cp[11], cp[13], cp[14], cp[15])
 
 
+# --- the formulas, each written once: both loop forms call these -------------------------------
+# They are inlined into the loops (``inline="always"``, so no call cost) and live in this file:
+# Numba's disk cache keys a function on its own file only, and an inlined callee edited in
+# another file would be served stale (docs/develop.md, "Numba cache").
+
+@njit(inline="always")
+def _control(ctype, use_tanh, comp, P, y_th, y_rt, rs, thm, thdm, Tm, c0, c1):
+    """The law: ``(u_c, e, S, |S|)`` from the measured hub angle and rate and the reference.
+
+    ``c0, c1`` the controller's states (PID: the integral, unused; VSOFC: ``w``, ``gamma``).
+    ``use_tanh`` and ``comp`` are the VSOFC's switches, passed apart from ``P`` so that a caller
+    may pass them as constants (the batch loop does: one specialised loop per case).
+    PID (pid.py): ``e = r_s - theta``, ``u_c = kp e + I - kd theta'``. VSOFC (vsofc.py,
+    Eqs. 23, 30, 39, 41b): ``S = e' + lam e``, ``k = (H w + Pi |S| + delta_bar + eta) /
+    (1 - delta_B)``, ``u_c = ff T_m - (k sw(S - gamma) + sigma gamma) / b_hat``.
+    """
+    p0, p1, p2, p3, Hg, Pig, kconst, inv1m, _, beta, _, sigma, ff, inv_bhat, bhat = P
+    if ctype == PID:
+        e = rs - y_th
+        return p0 * e + c0 - p2 * y_rt, e, math.nan, 0.0
+    e = y_th - thm
+    Sval = (y_rt - thdm) + p0 * e
+    absS = abs(Sval)
+    kg = (Hg * c0 + Pig * absS + kconst) * inv1m
+    z = Sval - c1 if comp else Sval
+    if use_tanh:
+        sw = math.tanh(beta * z)
+    else:
+        sw = 1.0 if z > 0.0 else (-1.0 if z < 0.0 else 0.0)
+    uc = ff * Tm - inv_bhat * (kg * sw + (sigma * c1 if comp else 0.0))
+    return uc, e, Sval, absS
+
+
+@njit(inline="always")
+def _update(ctype, P, dt, ew, cw, es, cs, T, uc, e, absS, c0, c1):
+    """The controller states one sample on, given the applied torque ``T`` (anti-windup).
+
+    PID: ``I += dt (ki e + (T - u_c) / T_t)`` (back-calculation, forward Euler). VSOFC: ``w`` and
+    ``gamma`` of Eqs. 28 and 41c, inputs held over the sample (``hold_coefficients``).
+    """
+    p0, p1, p2, p3, Hg, Pig, kconst, inv1m, use_tanh, beta, comp, sigma, ff, inv_bhat, bhat = P
+    if ctype == PID:
+        return c0 + dt * (p1 * e + p3 * (T - uc)), c1
+    w = ew * c0 + cw * (p2 * absS + p3)
+    if comp:
+        return w, es * c1 + cs * bhat * (T - uc)
+    return w, c1
+
+
+@njit(inline="always")
+def _actuate(uc, lo, hi, Tprev, rate_step, lag_keep):
+    """The applied torque: saturation (Eq. 42), then the rate limit, then the first-order lag."""
+    T = uc
+    if T > hi:
+        T = hi
+    elif T < lo:
+        T = lo
+    if rate_step > 0.0:
+        if T > Tprev + rate_step:
+            T = Tprev + rate_step
+        elif T < Tprev - rate_step:
+            T = Tprev - rate_step
+    if lag_keep > 0.0:
+        T = lag_keep * Tprev + (1.0 - lag_keep) * T
+    return T
+
+
+@njit(inline="always")
+def _advance(Phi, Gam, xi, b, s, u):
+    """The plant one sample on, modal block ``b`` of sample ``s``: the exact ZOH update."""
+    x0 = xi[2 * b, s]
+    x1 = xi[2 * b + 1, s]
+    xi[2 * b, s] = Phi[b, 0, s] * x0 + Phi[b, 1, s] * x1 + Gam[2 * b, s] * u
+    xi[2 * b + 1, s] = Phi[b, 2, s] * x0 + Phi[b, 3, s] * x1 + Gam[2 * b + 1, s] * u
+
+
+@njit(inline="always")
+def _plant_input(db0, dbamp, sinDB_k, T, d):
+    """The torque on the true plant: ``(1 + D_B(t_k)) T + d``."""
+    return (1.0 + db0 + dbamp * sinDB_k) * T + d
+
+
 @njit(cache=True, nogil=True)
 def _loop_single(steps, dt, nb, n, Phi, Gam, Cth, Crt, xi, rs, thm, thdm, Tm, sinDB, ctype, cp,
                  ew, cw, es, cs, umin, umax, lag_keep, rate_step, db0, dbamp, dist, noise_th,
-                 noise_rt, has_noise, w0, out_th, out_rt, out_Tc, out_T, out_S, out_g, out_xi,
-                 status):
+                 noise_rt, has_noise, c0, c1, out_th, out_rt, out_Tc, out_T, out_S, out_g,
+                 out_xi, status):
     """The time loop of one recorded run (B == 1): scalar code, stops at divergence.
 
     The energy is not computed here: :func:`energy_series` fills it in afterwards from
-    ``out_xi``. Every formula is the batch loop's, written for one sample.
+    ``out_xi``. The law, actuator and plant step are the batch loop's own functions.
     """
-    p0, p1, p2, p3, Hg, Pig, kconst, inv1m, use_tanh, beta, comp, sigma, ff, inv_bhat, bhat = \
-        _law(cp)
-    integ = 0.0
-    w = w0
-    gam = 0.0
+    P = _params(cp)
     Tprev = 0.0
     for k in range(steps + 1):
         th = 0.0
@@ -164,84 +242,48 @@ def _loop_single(steps, dt, nb, n, Phi, Gam, Cth, Crt, xi, rs, thm, thdm, Tm, si
         if has_noise:
             thm_ += noise_th[k, 0]
             rtm_ += noise_rt[k, 0]
-        Sval = math.nan
-        absS = 0.0
-        if ctype == PID:
-            e = rs[k] - thm_
-            uc = p0 * e + integ - p2 * rtm_
-        else:
-            e = thm_ - thm[k]
-            Sval = (rtm_ - thdm[k]) + p0 * e
-            absS = abs(Sval)
-            kg = (Hg * w + Pig * absS + kconst) * inv1m
-            z = Sval - gam if comp else Sval
-            if use_tanh:
-                sw = math.tanh(beta * z)
-            else:
-                sw = 1.0 if z > 0.0 else (-1.0 if z < 0.0 else 0.0)
-            uc = ff * Tm[k] - inv_bhat * (kg * sw + (sigma * gam if comp else 0.0))
-        T = uc
-        if T > umax[0]:
-            T = umax[0]
-        elif T < umin[0]:
-            T = umin[0]
-        if rate_step > 0.0:
-            if T > Tprev + rate_step:
-                T = Tprev + rate_step
-            elif T < Tprev - rate_step:
-                T = Tprev - rate_step
-        if lag_keep > 0.0:
-            T = lag_keep * Tprev + (1.0 - lag_keep) * T
+        uc, e, Sval, absS = _control(ctype, P[8], P[10], P, thm_, rtm_, rs[k], thm[k], thdm[k],
+                                     Tm[k], c0, c1)
+        T = _actuate(uc, umin[0], umax[0], Tprev, rate_step, lag_keep)
         Tprev = T
         out_th[k, 0] = th
         out_rt[k, 0] = rt
         out_Tc[k, 0] = uc
         out_T[k, 0] = T
         out_S[k, 0] = Sval
-        out_g[k, 0] = gam
+        out_g[k, 0] = c1
         if k == steps:
             return
-        if ctype == PID:
-            integ += dt * (p1 * e + p3 * (T - uc))
-        else:
-            w = ew * w + cw * (p2 * absS + p3)
-            if comp:
-                gam = es * gam + cs * bhat * (T - uc)
-        u = (1.0 + db0[0] + dbamp[0] * sinDB[k]) * T + dist[k, 0]
+        c0, c1 = _update(ctype, P, dt, ew, cw, es, cs, T, uc, e, absS, c0, c1)
+        u = _plant_input(db0[0], dbamp[0], sinDB[k], T, dist[k, 0])
         for b in range(nb):
-            x0 = xi[2 * b, 0]
-            x1 = xi[2 * b + 1, 0]
-            xi[2 * b, 0] = Phi[b, 0, 0] * x0 + Phi[b, 1, 0] * x1 + Gam[2 * b, 0] * u
-            xi[2 * b + 1, 0] = Phi[b, 2, 0] * x0 + Phi[b, 3, 0] * x1 + Gam[2 * b + 1, 0] * u
+            _advance(Phi, Gam, xi, b, 0, u)
 
 
 @njit(cache=True, nogil=True)
 def _loop_batch(steps, dt, nb, n, r0, Phi, Gam, Cth, Crt, R, xi, rs, thm, thdm, Tm, sinDB,
                 ctype, cp, ew, cw, es, cs, umin, umax, lag_keep, rate_step, db0, dbamp, dist,
-                noise_th, noise_rt, has_noise, w0, out_th, out_rt, out_Tc, out_T, out_S, out_g,
-                out_E, out_xi, record_xi, status):
-    """The time loop of a batch: the same formulas in phases over the batch axis."""
+                noise_th, noise_rt, has_noise, c0_init, c1_init, out_th, out_rt, out_Tc, out_T,
+                out_S, out_g, out_E, out_xi, record_xi, status):
+    """The time loop of a batch: outputs and energy in phases over the batch axis, then the
+    single run's law, actuator and plant step for each sample."""
     B = Phi.shape[2]
-    lam, ki, a_w, dstar, Hg, Pig, kconst, inv1m, use_tanh, beta, comp, sigma, ff, inv_bhat, \
-        bhat = _law(cp)
-    kp, kd, inv_tt = lam, a_w, dstar          # the PID reads the same slots (pid.as_array)
+    P = _params(cp)
+    use_tanh, comp = P[8], P[10]
     th_ = np.zeros(B)
     rt_ = np.zeros(B)
     E_ = np.zeros(B)
     y_ = np.zeros(B)
-    u_ = np.zeros(B)
     mth = np.zeros(B)
     mrt = np.zeros(B)
+    u_ = np.zeros(B)
     e_ = np.zeros(B)
     S_ = np.zeros(B)
     absS_ = np.zeros(B)
-    z_ = np.zeros(B)
-    sw_ = np.zeros(B)
     uc_ = np.zeros(B)
     T_ = np.zeros(B)
-    integ = np.zeros(B)
-    w = np.full(B, w0)
-    gam = np.zeros(B)
+    c0 = np.full(B, c0_init)
+    c1 = np.full(B, c1_init)
     Tprev = np.zeros(B)
     for k in range(steps + 1):
         # --- outputs theta, theta' and energy E (linear in xi) --------------------------------
@@ -265,7 +307,6 @@ def _loop_batch(steps, dt, nb, n, r0, Phi, Gam, Cth, Crt, R, xi, rs, thm, thdm, 
             for i in range(n):
                 for s in range(B):
                     out_xi[k, i, s] = xi[i, s]
-        # --- control law, actuator, record, controller states ---------------------------------
         for s in range(B):
             if status[s] < 0 and not (math.isfinite(th_[s]) and math.isfinite(rt_[s])
                                       and math.isfinite(E_[s])):
@@ -276,46 +317,35 @@ def _loop_batch(steps, dt, nb, n, r0, Phi, Gam, Cth, Crt, R, xi, rs, thm, thdm, 
             for s in range(B):
                 mth[s] += noise_th[k, s]
                 mrt[s] += noise_rt[k, s]
+        # --- control law, actuator, record, controller states: each a phase over the batch ---
+        # the dispatch outside the loop over the batch: each loop a specialised copy of the law
         if ctype == PID:
             for s in range(B):
-                e_[s] = rs[k] - mth[s]
-                uc_[s] = kp * e_[s] + integ[s] - kd * mrt[s]
-                S_[s] = math.nan
+                uc_[s], e_[s], S_[s], absS_[s] = _control(PID, False, False, P, mth[s], mrt[s],
+                                                          rs[k], thm[k], thdm[k], Tm[k], c0[s],
+                                                          c1[s])
+        elif use_tanh and comp:
+            for s in range(B):
+                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, True, True, P, mth[s], mrt[s],
+                                                          rs[k], thm[k], thdm[k], Tm[k], c0[s],
+                                                          c1[s])
+        elif use_tanh:
+            for s in range(B):
+                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, True, False, P, mth[s], mrt[s],
+                                                          rs[k], thm[k], thdm[k], Tm[k], c0[s],
+                                                          c1[s])
+        elif comp:
+            for s in range(B):
+                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, False, True, P, mth[s], mrt[s],
+                                                          rs[k], thm[k], thdm[k], Tm[k], c0[s],
+                                                          c1[s])
         else:
             for s in range(B):
-                e_[s] = mth[s] - thm[k]
-                S_[s] = (mrt[s] - thdm[k]) + lam * e_[s]
-                absS_[s] = abs(S_[s])
-                z_[s] = S_[s] - gam[s] if comp else S_[s]
-            if use_tanh:
-                for s in range(B):
-                    sw_[s] = math.tanh(beta * z_[s])
-            else:
-                for s in range(B):
-                    z = z_[s]
-                    sw_[s] = 1.0 if z > 0.0 else (-1.0 if z < 0.0 else 0.0)
-            for s in range(B):
-                kg = (Hg * w[s] + Pig * absS_[s] + kconst) * inv1m
-                uc_[s] = ff * Tm[k] - inv_bhat * (kg * sw_[s]
-                                                  + (sigma * gam[s] if comp else 0.0))
+                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, False, False, P, mth[s],
+                                                          mrt[s], rs[k], thm[k], thdm[k], Tm[k],
+                                                          c0[s], c1[s])
         for s in range(B):
-            T = uc_[s]
-            if T > umax[s]:
-                T = umax[s]
-            elif T < umin[s]:
-                T = umin[s]
-            T_[s] = T
-        if rate_step > 0.0:
-            for s in range(B):
-                T = T_[s]
-                if T > Tprev[s] + rate_step:
-                    T = Tprev[s] + rate_step
-                elif T < Tprev[s] - rate_step:
-                    T = Tprev[s] - rate_step
-                T_[s] = T
-        if lag_keep > 0.0:
-            for s in range(B):
-                T_[s] = lag_keep * Tprev[s] + (1.0 - lag_keep) * T_[s]
+            T_[s] = _actuate(uc_[s], umin[s], umax[s], Tprev[s], rate_step, lag_keep)
         for s in range(B):
             Tprev[s] = T_[s]
             out_th[k, s] = th_[s]
@@ -323,30 +353,19 @@ def _loop_batch(steps, dt, nb, n, r0, Phi, Gam, Cth, Crt, R, xi, rs, thm, thdm, 
             out_Tc[k, s] = uc_[s]
             out_T[k, s] = T_[s]
             out_S[k, s] = S_[s]
-            out_g[k, s] = gam[s]
+            out_g[k, s] = c1[s]
             out_E[k, s] = E_[s]
-        if ctype == PID:
-            for s in range(B):
-                integ[s] += dt * (ki * e_[s] + inv_tt * (T_[s] - uc_[s]))
-        else:
-            for s in range(B):
-                w[s] = ew * w[s] + cw * (a_w * absS_[s] + dstar)
-            if comp:
-                for s in range(B):
-                    gam[s] = es * gam[s] + cs * bhat * (T_[s] - uc_[s])
-        for s in range(B):
-            u_[s] = (1.0 + db0[s] + dbamp[s] * sinDB[k]) * T_[s] + dist[k, s]
         if k == steps:
             break
+        for s in range(B):
+            c0[s], c1[s] = _update(ctype, P, dt, ew, cw, es, cs, T_[s], uc_[s], e_[s],
+                                   absS_[s], c0[s], c1[s])
+        for s in range(B):
+            u_[s] = _plant_input(db0[s], dbamp[s], sinDB[k], T_[s], dist[k, s])
         # --- plant: exact ZOH in modal blocks ------------------------------------------------
         for b in range(nb):
             for s in range(B):
-                x0 = xi[2 * b, s]
-                x1 = xi[2 * b + 1, s]
-                xi[2 * b, s] = (Phi[b, 0, s] * x0 + Phi[b, 1, s] * x1
-                                + Gam[2 * b, s] * u_[s])
-                xi[2 * b + 1, s] = (Phi[b, 2, s] * x0 + Phi[b, 3, s] * x1
-                                    + Gam[2 * b + 1, s] * u_[s])
+                _advance(Phi, Gam, xi, b, s, u_[s])
 
 
 @njit(cache=True, nogil=True)
@@ -390,19 +409,20 @@ def closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, xi0,
     if ctype == VSOFC:
         ew, cw = hold_coefficients(cp[1], dt)
         es, cs = hold_coefficients(cp[11], dt)
-        w0 = cp[12]
+        c0 = cp[12]                    # w(0) = w0
     else:
-        ew = cw = es = cs = w0 = 0.0
+        ew = cw = es = cs = c0 = 0.0   # the PID's integral starts at 0
+    c1 = 0.0                           # gamma(0) = 0
     if B == 1 and record_xi:
         _loop_single(steps, dt, nb, n, Phi, Gam, Cth, Crt, xi, rs, thm, thdm, Tm, sinDB, ctype,
                      cp, ew, cw, es, cs, umin, umax, lag_keep, rate_step, db0, dbamp, dist,
-                     noise_th, noise_rt, has_noise, w0, out_th, out_rt, out_Tc, out_T, out_S,
+                     noise_th, noise_rt, has_noise, c0, c1, out_th, out_rt, out_Tc, out_T, out_S,
                      out_g, out_xi, status)
         energy_series(out_xi, R, r0, out_E, status)
     else:
         _loop_batch(steps, dt, nb, n, r0, Phi, Gam, Cth, Crt, R, xi, rs, thm, thdm, Tm, sinDB,
                     ctype, cp, ew, cw, es, cs, umin, umax, lag_keep, rate_step, db0, dbamp,
-                    dist, noise_th, noise_rt, has_noise, w0, out_th, out_rt, out_Tc, out_T,
+                    dist, noise_th, noise_rt, has_noise, c0, c1, out_th, out_rt, out_Tc, out_T,
                     out_S, out_g, out_E, out_xi, record_xi, status)
 
 
