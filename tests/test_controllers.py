@@ -66,3 +66,117 @@ def test_names():
     assert VSOFC(compensator=True, switching="tanh").name == "VSOFC + SC (tanh)"
     assert PIDAntiWindup().name == "PID + AWC"
     assert PIDAntiWindup(anti_windup=False).name == "PID"
+
+
+# --- the protocol and the registry (controllers/base.py) -----------------------------------------
+import dataclasses  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from flexslew import FlexibleSpacecraft, ReferenceModel, Actuator, Uncertainty, simulate  # noqa
+from flexslew.controllers import REGISTRY, Controller, Signals, get, kinds, register  # noqa: E402
+from flexslew.controllers.base import KERNEL_CODES  # noqa: E402
+
+
+def test_registry_holds_the_shipped_controllers():
+    assert set(REGISTRY) == {"pid", "vsofc"} and kinds() == ["pid", "vsofc"]
+    assert get("pid") is PIDAntiWindup and get("vsofc") is VSOFC
+    for kind, cls in REGISTRY.items():
+        assert cls.kind == kind and issubclass(cls, Controller)
+
+
+def test_kernel_codes_match_the_kernel():
+    from flexslew import _kernels as K
+    assert KERNEL_CODES == {K.PID: "pid", K.VSOFC: "vsofc"}
+    assert {cls.code for cls in REGISTRY.values()} == set(KERNEL_CODES)
+
+
+@pytest.mark.parametrize("kind, near", [("vsofk", "vsofc"), ("PID", "pid"), ("pd", "pid")])
+def test_unknown_kind_names_the_nearest(kind, near):
+    with pytest.raises(ControllerError, match=rf"type = '{kind}': not a registered controller "
+                                              rf"\(registered: pid, vsofc\); did you mean "
+                                              rf"'{near}'\?"):
+        get(kind)
+    with pytest.raises(ControllerError, match=r"type = 3: not a registered"):
+        get(3)
+
+
+def test_register_refuses_malformed_classes():
+    class NotData(Controller):
+        kind = "x"
+        code = 0
+    with pytest.raises(ControllerError, match="must be a dataclass subclassing"):
+        register(NotData)
+    with pytest.raises(ControllerError, match="must be a dataclass subclassing"):
+        register(dataclasses.dataclass(type("Plain", (), {"kind": "plain"})))
+
+    @dataclasses.dataclass(frozen=True)
+    class BadKind(Controller):
+        kind = "not a name"
+        code = 0
+    with pytest.raises(ControllerError, match=r"BadKind\.kind = 'not a name': must be a name"):
+        register(BadKind)
+
+    @dataclasses.dataclass(frozen=True)
+    class Taken(Controller):
+        kind = "vsofc"
+        code = 1
+    with pytest.raises(ControllerError, match="already registered by VSOFC"):
+        register(Taken)
+
+    @dataclasses.dataclass(frozen=True)
+    class NoLaw(Controller):
+        kind = "nolaw"
+        code = 7
+    with pytest.raises(ControllerError, match=r"NoLaw\.code = 7: must name a law of the "
+                                              r"compiled kernel, one of \[0, 1\]"):
+        register(NoLaw)
+    assert set(REGISTRY) == {"pid", "vsofc"}          # nothing half-registered
+
+
+_VARIANTS = [
+    PIDAntiWindup(kp=1.6, ki=0.02, kd=11.0, tracking_time=2.0),
+    PIDAntiWindup(kp=1.6, ki=0.02, kd=11.0, anti_windup=False),
+    VSOFC(lam=0.6, delta_bar=0.004, compensator=True, switching="tanh", a=0.2, d_star=0.01,
+          H=0.1, w0=0.05),
+    VSOFC(lam=0.6, delta_bar=0.004, compensator=True, a=0.2, d_star=0.01, H=0.1, Pi=0.05),
+    VSOFC(lam=0.6, delta_bar=0.004, switching="tanh", feedforward=False),
+]
+
+
+@pytest.mark.parametrize("c", _VARIANTS, ids=lambda c: f"{c.kind}:{c.name}")
+def test_parameters_round_trip(c):
+    assert type(c)(**c.parameters()) == c
+    assert len(c.initial_state()) == c.n_states
+
+
+@pytest.mark.parametrize("c", _VARIANTS, ids=lambda c: f"{c.kind}:{c.name}")
+def test_python_step_is_the_compiled_law(c):
+    # Truth: the controller alone, its protocol step (output, then update with the applied
+    # torque) fed the measured outputs, reference and applied torques that the compiled closed
+    # loop recorded: it must give the kernel's commanded torque and channels at every sample.
+    # (Replayed open loop, so a rounding difference cannot grow through the plant; 1e-12.)
+    plant = FlexibleSpacecraft.paper()
+    dt = 1e-3
+    r = simulate(plant, c, reference=ReferenceModel(bandwidth=0.3, damping=1.0), duration=4.0,
+                 dt=dt, actuator=Actuator(rate_limit=1.0), uncertainty=Uncertainty.paper(),
+                 seed=2)
+    b_hat = plant.nominal_input_gain()
+    x = c.initial_state()
+    uc = np.empty(r.t.size)
+    rec = np.full((r.t.size, 2), np.nan)
+    for k in range(r.t.size):
+        sig = Signals(np.array([r.theta[k], r.theta_rate[k]]), r.command[k], r.theta_ref[k],
+                      r.theta_ref_rate[k], r.torque_ref[k])
+        uc[k], ch = c.output(x, sig, b_hat)
+        assert len(ch) == len(c.channels)
+        rec[k, :len(ch)] = ch
+        x = c.update(x, sig, b_hat, uc[k], r.torque[k], dt)
+    assert np.any(r.torque != r.torque_command)        # saturation or rate limit acted
+    scale = np.max(np.abs(r.torque_command))
+    np.testing.assert_allclose(uc, r.torque_command, rtol=0, atol=1e-12 * scale)
+    if c.channels == ("S", "gamma"):
+        np.testing.assert_allclose(rec[:, 0], r.S, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(rec[:, 1], r.gamma, rtol=0, atol=1e-12)
+    else:
+        assert np.all(np.isnan(r.S)) and np.all(r.gamma == 0.0)

@@ -15,7 +15,7 @@ import numpy as np
 
 from ._validate import _short, as_float, as_int
 from .actuator import Actuator, Sensors
-from .controllers import PIDAntiWindup, VSOFC
+from .controllers import REGISTRY, kinds
 from .discretise import modal_zoh
 from .disturbance import Disturbance
 from .errors import DivergenceError, SimulationError
@@ -49,9 +49,13 @@ def steps_for(duration: float, dt: float) -> int:
 
 
 def _check_controller(controller):
-    if not isinstance(controller, (PIDAntiWindup, VSOFC)):
-        raise SimulationError(f"controller = {_short(controller)}: must be a PIDAntiWindup or "
-                              f"VSOFC")
+    """A controller of a registered class (controllers.REGISTRY), not a subclass of one."""
+    cls = type(controller)
+    if REGISTRY.get(getattr(cls, "kind", None)) is not cls:
+        raise SimulationError(f"controller = {_short(controller)}: must be a registered "
+                              f"controller ({', '.join(kinds())}: flexslew."
+                              f"{', flexslew.'.join(c.__name__ for c in REGISTRY.values())}); "
+                              f"a new kind is added with flexslew.controllers.register")
 
 
 #: Seeds are non-negative and below 2**63: NumPy's SeedSequence takes any non-negative integer,
@@ -255,7 +259,7 @@ def simulate(plant: FlexibleSpacecraft, controller, *, reference: ReferenceModel
     plant : FlexibleSpacecraft
         The *nominal* plant: the controller, reference and shaper are designed on it. The true
         plant is ``uncertainty.true_plant(plant)`` (the nominal one when ``uncertainty`` is None).
-    controller : PIDAntiWindup or VSOFC
+    controller : a registered controller (PIDAntiWindup, VSOFC: controllers.REGISTRY)
     reference : ReferenceModel, optional
         Default: the paper's (nominal modes 1-2 under a PD law, step to 60 deg).
     shaper : flexslew.shaping.Shaper, optional

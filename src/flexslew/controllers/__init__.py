@@ -1,10 +1,13 @@
 """Feedback controllers: the PID + anti-windup baseline and the VSOFC (paper Secs. 3.2-3.3, 4.1).
 
-Controllers are parameter objects (frozen dataclasses); the compiled engine reads them through
-``code`` and ``as_array()``.
+Controllers are parameter objects (frozen dataclasses) following the protocol of
+:class:`~flexslew.controllers.base.Controller`, registered by kind in :data:`REGISTRY`; the
+compiled engine reads them through ``code`` and ``as_array()``.
 """
 
+from .base import REGISTRY, Controller, Signals, get, kinds, register
 from .pid import PIDAntiWindup
 from .vsofc import VSOFC
 
-__all__ = ["PIDAntiWindup", "VSOFC"]
+__all__ = ["Controller", "Signals", "REGISTRY", "register", "get", "kinds", "PIDAntiWindup",
+           "VSOFC"]

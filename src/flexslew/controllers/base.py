@@ -1,9 +1,158 @@
-"""What every controller shares: strict parameter checks (and, below, the protocol and registry)."""
+"""The controller protocol, the registry ``{kind: class}``, and the shared parameter checks.
+
+A new controller is one module: a frozen dataclass subclassing :class:`Controller` that follows
+the rules below, decorated with :func:`register`, with its compiled law in ``_kernels.py``
+(``_control`` and ``_update``, one dispatch line each; see docs/develop.md, "Adding a
+controller").
+"""
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
+import math
+from typing import ClassVar, NamedTuple
+
+import numpy as np
+
 from .._validate import _short, as_bool, as_float
 from ..errors import ControllerError
+
+__all__ = ["Controller", "Signals", "REGISTRY", "register", "get", "kinds", "KERNEL_CODES"]
+
+#: The laws the compiled kernel has (``_kernels.PID``, ``_kernels.VSOFC``; a test checks that
+#: they match): a registered controller must name one of them as its ``code``.
+KERNEL_CODES = {0: "pid", 1: "vsofc"}
+
+
+class Signals(NamedTuple):
+    """What a controller is given at sample ``k`` (all SI: rad, rad/s, N m).
+
+    ``y`` the measured outputs, shape ``(p,)``: today ``p = 2``, ``[theta, theta']`` of the
+    hub with the sensor noise added; ``r_s`` the shaped command; ``theta_m``, ``theta_m_rate``,
+    ``T_m`` the reference model's angle, rate and torque.
+    """
+
+    y: np.ndarray
+    r_s: float
+    theta_m: float
+    theta_m_rate: float
+    T_m: float
+
+
+class Controller:
+    """Base class of the feedback controllers: the protocol every controller follows.
+
+    A controller is an immutable parameter object (a frozen dataclass). The engine runs it
+    once per sample ``t_k = k dt``, holds its command over the sample (zero-order hold), and
+    never looks inside it except through what these rules name.
+
+    1. **Kind.** A class attribute ``kind`` (str, a Python identifier): its key in
+       :data:`REGISTRY`, the ``type`` of a scenario file's ``[controller]`` section. A
+       property ``name``: a short label for legends and reports.
+    2. **Parameters.** The dataclass fields, each with a default, checked when the object is
+       built (``__post_init__``): a bad value raises ``ControllerError`` naming the field, the
+       value, the constraint and the fix (use :func:`param`, :func:`flag`, :func:`choice`).
+       :meth:`parameters` returns them as a dict; ``type(c)(**c.parameters()) == c``.
+    3. **State.** ``n_states`` (int) and :meth:`initial_state`, an array of that size, the
+       state at ``t = 0`` (the engine starts the plant at rest).
+    4. **Inputs at each sample.** :class:`Signals`: the measured outputs ``y`` (p,), the shaped
+       command ``r_s`` and the reference ``theta_m``, ``theta_m'``, ``T_m``. ``b_hat``, the
+       nominal input gain of the plant the controller is designed on, is passed beside them.
+    5. **Output.** :meth:`output` ``(x, signals, b_hat) -> (u_c, recorded)``: the commanded
+       torque ``u_c`` (float; m = 1 input today) and a tuple of the values of the channels
+       named in ``channels``. It must not change ``x``.
+    6. **Update, with the applied torque.** After the actuator (saturation, rate limit, lag),
+       :meth:`update` ``(x, signals, b_hat, u_c, T, dt) -> x_next`` gets the applied torque
+       ``T``: anti-windup and the saturation compensator use ``T - u_c``.
+    7. **Recorded channels.** ``channels`` (tuple of str): the names of the values
+       :meth:`output` returns for recording. The compiled kernel has two slots, shown in
+       ``SimResult`` as ``S`` and ``gamma`` (a controller with fewer channels leaves ``S`` NaN
+       and ``gamma`` 0).
+    8. **Compiled form.** ``code`` (int, a key of :data:`KERNEL_CODES`) selects the law in
+       ``_kernels._control`` / ``_kernels._update``, and :meth:`as_array` ``(b_hat)`` gives
+       the flat float parameters it reads. The compiled law must compute what
+       :meth:`output` and :meth:`update` compute (tests/test_controllers.py checks each
+       registered controller, alone, against the kernel's run).
+    9. **Registration.** :func:`register` adds the class to :data:`REGISTRY`; ``simulate``,
+       ``simulate_batch`` (and the scenario loader, through :func:`get`) accept registered
+       controllers only.
+    """
+
+    kind: ClassVar[str] = ""
+    code: ClassVar[int] = -1
+    n_states: ClassVar[int] = 0
+    channels: ClassVar[tuple] = ()
+
+    @property
+    def name(self) -> str:
+        return self.kind
+
+    def parameters(self) -> dict:
+        """The parameters (dataclass fields) by name."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    def initial_state(self) -> np.ndarray:
+        return np.zeros(self.n_states)
+
+    def output(self, x, signals: Signals, b_hat: float):
+        raise NotImplementedError
+
+    def update(self, x, signals: Signals, b_hat: float, u_c: float, T: float, dt: float):
+        raise NotImplementedError
+
+    def as_array(self, b_hat: float) -> np.ndarray:
+        raise NotImplementedError
+
+
+#: Registered controllers by kind.
+REGISTRY: dict[str, type] = {}
+
+
+def register(cls):
+    """Class decorator: add a :class:`Controller` subclass to :data:`REGISTRY` under its kind."""
+    if not (isinstance(cls, type) and issubclass(cls, Controller)
+            and dataclasses.is_dataclass(cls)):
+        raise ControllerError(f"register({_short(cls)}): must be a dataclass subclassing "
+                              f"flexslew.controllers.Controller")
+    kind = cls.__dict__.get("kind")
+    if not (isinstance(kind, str) and kind.isidentifier()):
+        raise ControllerError(f"{cls.__name__}.kind = {_short(kind)}: must be a name (a Python "
+                              f"identifier), the controller's key in the registry")
+    if kind in REGISTRY and REGISTRY[kind] is not cls:
+        raise ControllerError(f"{cls.__name__}.kind = {kind!r}: already registered by "
+                              f"{REGISTRY[kind].__name__}; choose another kind")
+    if cls.code not in KERNEL_CODES:
+        raise ControllerError(f"{cls.__name__}.code = {_short(cls.code)}: must name a law of "
+                              f"the compiled kernel, one of {sorted(KERNEL_CODES)}")
+    REGISTRY[kind] = cls
+    return cls
+
+
+def kinds() -> list[str]:
+    """The registered kinds, sorted."""
+    return sorted(REGISTRY)
+
+
+def get(kind) -> type:
+    """The controller class registered as ``kind``, or a ``ControllerError`` naming the nearest."""
+    if isinstance(kind, str) and kind in REGISTRY:
+        return REGISTRY[kind]
+    near = []
+    if isinstance(kind, str):      # nearest by spelling, case ignored ("PID" -> "pid")
+        lower = {k.lower(): k for k in REGISTRY}
+        near = [lower[m] for m in difflib.get_close_matches(kind.lower(), lower, n=1,
+                                                            cutoff=0.0)]
+    hint = f"; did you mean {near[0]!r}?" if near else ""
+    raise ControllerError(f"controller type = {_short(kind)}: not a registered controller "
+                          f"(registered: {', '.join(kinds())}){hint}")
+
+
+def hold(a: float, dt: float):
+    """``(exp(-a dt), (1 - exp(-a dt)) / a)`` of ``x' = -a x + v`` with ``v`` held over ``dt``,
+    exact as ``a -> 0`` (``dt (-expm1(-h) / h)``, ``h = a dt``)."""
+    h = a * dt
+    return math.exp(-h), dt * (1.0 if h == 0.0 else -math.expm1(-h) / h)
 
 #: Largest magnitude a controller parameter may have. The compiled law multiplies at most three
 #: parameters together (e.g. ``(1 / b_hat) * Pi * |S| / (1 - delta_B)`` on a state), so with every

@@ -7,11 +7,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ControllerError
-from .base import MAX_PARAM, flag, param
+from .base import MAX_PARAM, Controller, Signals, flag, param, register
 
 
+@register
 @dataclass(frozen=True)
-class PIDAntiWindup:
+class PIDAntiWindup(Controller):
     """PID on the hub angle, derivative on the measured rate, back-calculation anti-windup.
 
     ``u_c = kp e + I - kd theta'``, ``e = r_s - theta``, applied ``T = sat(u_c)``,
@@ -35,6 +36,9 @@ class PIDAntiWindup:
 
     Defaults are the gains of ``docs/reproduction.md`` (calibrated once on the paper's
     "settles in about 30 s without overshoot").
+
+    Protocol (controllers/base.py): kind ``"pid"``; one state, the integral ``I`` (0 at
+    ``t = 0``); no recorded channels (``SimResult.S`` is NaN, ``gamma`` 0).
     """
 
     kp: float = 0.675
@@ -43,7 +47,10 @@ class PIDAntiWindup:
     tracking_time: float = 20.0
     anti_windup: bool = True
 
+    kind = "pid"
     code = 0  # engine controller code
+    n_states = 1
+    channels = ()
 
     def __post_init__(self):
         for name in ("kp", "ki", "kd"):
@@ -60,6 +67,17 @@ class PIDAntiWindup:
     @property
     def name(self) -> str:
         return "PID + AWC" if self.anti_windup else "PID"
+
+    def output(self, x, signals: Signals, b_hat: float):
+        """``u_c = kp e + I - kd theta'`` with ``e = r_s - theta`` (measured)."""
+        e = signals.r_s - signals.y[0]
+        return self.kp * e + x[0] - self.kd * signals.y[1], ()
+
+    def update(self, x, signals: Signals, b_hat: float, u_c: float, T: float, dt: float):
+        """``I += dt (ki e + (T - u_c) / T_t)``: forward Euler with back-calculation."""
+        e = signals.r_s - signals.y[0]
+        inv_tt = 1.0 / self.tracking_time if self.anti_windup else 0.0
+        return np.array([x[0] + dt * (self.ki * e + inv_tt * (T - u_c))])
 
     def as_array(self, b_hat: float) -> np.ndarray:
         """Parameters in the order the engine reads them."""

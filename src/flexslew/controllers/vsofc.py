@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import ControllerError
-from .base import MAX_AMPLIFICATION, choice, flag, param
+from .base import MAX_AMPLIFICATION, Controller, Signals, choice, flag, hold, param, register
 
 
+@register
 @dataclass(frozen=True)
-class VSOFC:
+class VSOFC(Controller):
     """Sliding-mode output feedback on the hub angle and rate only.
 
     Output error ``e = theta - theta_m``, ``e' = theta' - theta_m'``; switching function
@@ -60,6 +62,9 @@ class VSOFC:
         Feed the reference torque forward (Eq. 10's ``u_r``, Eq. 41b's ``u_m``).
 
     Defaults are the gains of ``docs/reproduction.md``, shared by every VSOFC case.
+
+    Protocol (controllers/base.py): kind ``"vsofc"``; two states ``[w, gamma]``, initially
+    ``[w0, 0]``; recorded channels ``S`` and ``gamma``.
     """
 
     lam: float = 0.6
@@ -78,7 +83,10 @@ class VSOFC:
     w0: float = 0.0
     feedforward: bool = True
 
+    kind = "vsofc"
     code = 1  # engine controller code
+    n_states = 2
+    channels = ("S", "gamma")
 
     def __post_init__(self):
         pos = {"lam": "the sliding slope lambda must be > 0 (Eq. 25: a stable sliding pole)",
@@ -121,6 +129,39 @@ class VSOFC:
     def gain(self, w: float = 0.0, S: float = 0.0) -> float:
         """Switching gain ``k(t)`` of Eqs. 30 and 39."""
         return (self.H * w + self.Pi * abs(S) + self.delta_bar + self.eta) / (1.0 - self.delta_B)
+
+    def initial_state(self) -> np.ndarray:
+        return np.array([self.w0, 0.0])
+
+    def _s(self, signals: Signals):
+        e = signals.y[0] - signals.theta_m
+        return (signals.y[1] - signals.theta_m_rate) + self.lam * e
+
+    def output(self, x, signals: Signals, b_hat: float):
+        """``u_c`` of Eq. 30 (Eq. 41b with the compensator); records ``(S, gamma)``."""
+        w, gam = x[0], x[1]
+        S = self._s(signals)
+        kg = (self.H * w + self.Pi * abs(S) + (self.delta_bar + self.eta)) * (
+            1.0 / (1.0 - self.delta_B))
+        z = S - gam if self.compensator else S
+        if self.switching == "tanh":
+            sw = math.tanh(self.beta * z)
+        else:
+            sw = 1.0 if z > 0.0 else (-1.0 if z < 0.0 else 0.0)
+        ff = 1.0 if self.feedforward else 0.0
+        uc = ff * signals.T_m - (1.0 / b_hat) * (
+            kg * sw + (self.sigma * gam if self.compensator else 0.0))
+        return uc, (S, gam)
+
+    def update(self, x, signals: Signals, b_hat: float, u_c: float, T: float, dt: float):
+        """``w`` (Eq. 28) and ``gamma`` (Eq. 41c) one sample on, their inputs held."""
+        ew, cw = hold(self.lam0, dt)
+        w = ew * x[0] + cw * (self.a * abs(self._s(signals)) + self.d_star)
+        gam = x[1]
+        if self.compensator:
+            es, cs = hold(self.sigma, dt)
+            gam = es * gam + cs * b_hat * (T - u_c)
+        return np.array([w, gam])
 
     def as_array(self, b_hat: float) -> np.ndarray:
         """Parameters in the order the engine reads them."""
