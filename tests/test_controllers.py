@@ -79,22 +79,24 @@ from flexslew.controllers.base import KERNEL_CODES  # noqa: E402
 
 
 def test_registry_holds_the_shipped_controllers():
-    assert set(REGISTRY) == {"pid", "vsofc"} and kinds() == ["pid", "vsofc"]
-    assert get("pid") is PIDAntiWindup and get("vsofc") is VSOFC
+    from flexslew.controllers import LTIController
+    assert set(REGISTRY) == {"pid", "vsofc", "lti"} and kinds() == ["lti", "pid", "vsofc"]
+    assert get("pid") is PIDAntiWindup and get("vsofc") is VSOFC and get("lti") is LTIController
     for kind, cls in REGISTRY.items():
         assert cls.kind == kind and issubclass(cls, Controller)
 
 
 def test_kernel_codes_match_the_kernel():
     from flexslew import _kernels as K
-    assert KERNEL_CODES == {K.PID: "pid", K.VSOFC: "vsofc"}
+    assert KERNEL_CODES == {K.PID: "pid", K.VSOFC: "vsofc", K.LTI: "lti"}
+    assert set(K._LAWS) == set(KERNEL_CODES)
     assert {cls.code for cls in REGISTRY.values()} == set(KERNEL_CODES)
 
 
 @pytest.mark.parametrize("kind, near", [("vsofk", "vsofc"), ("PID", "pid"), ("pd", "pid")])
 def test_unknown_kind_names_the_nearest(kind, near):
     with pytest.raises(ControllerError, match=rf"type = '{kind}': not a registered controller "
-                                              rf"\(registered: pid, vsofc\); did you mean "
+                                              rf"\(registered: lti, pid, vsofc\); did you mean "
                                               rf"'{near}'\?"):
         get(kind)
     with pytest.raises(ControllerError, match=r"type = 3: not a registered"):
@@ -129,9 +131,9 @@ def test_register_refuses_malformed_classes():
         kind = "nolaw"
         code = 7
     with pytest.raises(ControllerError, match=r"NoLaw\.code = 7: must name a law of the "
-                                              r"compiled kernel, one of \[0, 1\]"):
+                                              r"compiled kernel, one of \[0, 1, 2\]"):
         register(NoLaw)
-    assert set(REGISTRY) == {"pid", "vsofc"}          # nothing half-registered
+    assert set(REGISTRY) == {"pid", "vsofc", "lti"}   # nothing half-registered
 
 
 _VARIANTS = [
@@ -168,7 +170,7 @@ def test_python_step_is_the_compiled_law(c):
     for k in range(r.t.size):
         sig = Signals(np.array([r.theta[k], r.theta_rate[k]]), r.command[k], r.theta_ref[k],
                       r.theta_ref_rate[k], r.torque_ref[k])
-        uc[k], ch = c.output(x, sig, b_hat)
+        uc[k], ch = c.output(x, sig, b_hat, dt)
         assert len(ch) == len(c.channels)
         rec[k, :len(ch)] = ch
         x = c.update(x, sig, b_hat, uc[k], r.torque[k], dt)

@@ -373,6 +373,19 @@ _MATRIX_CONTROLLERS = {
              w0=0.05)
        for sw in ("sign", "tanh") for comp in (False, True) for ff in (False, True)},
 }
+try:                                     # LTI controllers need python-control (a test extra)
+    import control as _control
+    from flexslew.controllers import LTIController, lead_lag, pd_notch
+
+    _MATRIX_CONTROLLERS.update({
+        "lti_pd_notch": pd_notch(PLANT),
+        "lti_lead_lag_aw": lead_lag(PLANT, anti_windup=True),
+        "lti_pi_d_aw_noff": LTIController(_control.ss([[0.0]], [[0.02, 0.0]], [[1.0]],
+                                                      [[1.6, 11.0]]),
+                                          anti_windup=True, feedforward=False),
+    })
+except ImportError:  # pragma: no cover
+    pass
 _MATRIX_ACTUATORS = {
     "saturation": Actuator(),
     "asymmetric": Actuator(torque_limit=0.3, u_min=-0.2),

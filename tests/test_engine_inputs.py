@@ -2,9 +2,9 @@
 exact small-rate hold coefficients of the controller filters.
 
 Truths: the error convention of docs/develop.md (a ``FlexslewError`` naming the field); the
-limit ``(1 - exp(-a dt)) / a -> dt`` as ``a -> 0`` and a 400-digit evaluation with ``decimal``; the slow
-reference path, which integrates the filter states ``w`` and ``gamma`` by DOP853 (no hold
-coefficients shared with the kernel).
+limit ``(1 - exp(-a dt)) / a -> dt`` as ``a -> 0`` and a 400-digit evaluation with
+``decimal``; the slow reference path, which integrates the filter states ``w`` and ``gamma`` by
+DOP853 (no hold coefficients shared with the kernel).
 """
 
 import decimal

@@ -14,6 +14,10 @@ from numba import njit
 # controller codes
 PID = 0
 VSOFC = 1
+LTI = 2
+
+#: first slot of the LTI controller's matrices in its parameter array (controllers/lti.py)
+LTI_HEAD = 16
 
 
 @njit(cache=True, nogil=True)
@@ -139,8 +143,8 @@ def _params(cp):
 # another file would be served stale (docs/develop.md, "Numba cache").
 
 @njit(inline="always")
-def _control(ctype, use_tanh, comp, P, y_th, y_rt, rs, thm, thdm, Tm, c0, c1):
-    """The law: ``(u_c, e, S, |S|)`` from the measured hub angle and rate and the reference.
+def _control(ctype, use_tanh, comp, P, cp, xc, s, y_th, y_rt, rs, thm, thdm, Tm, c0, c1):
+    """The law: ``(u_c, e, S, aux)`` from the measured hub angle and rate and the reference.
 
     ``c0, c1`` the controller's states (PID: the integral, unused; VSOFC: ``w``, ``gamma``).
     ``use_tanh`` and ``comp`` are the VSOFC's switches, passed apart from ``P`` so that a caller
@@ -153,6 +157,21 @@ def _control(ctype, use_tanh, comp, P, y_th, y_rt, rs, thm, thdm, Tm, c0, c1):
     if ctype == PID:
         e = rs - y_th
         return p0 * e + c0 - p2 * y_rt, e, math.nan, 0.0
+    if ctype == LTI:
+        # discrete state space on v = [e, e'] (or e), e = theta_m - theta: u = C x + D v + ff T_m
+        # (layout: controllers/lti.py, as_array); aux carries e' to _update
+        nc = int(p0)
+        ni = int(p1)
+        e = thm - y_th
+        ed = thdm - y_rt
+        o = LTI_HEAD + nc * nc + nc * ni
+        u = 0.0
+        for j in range(nc):
+            u += cp[o + j] * xc[j, s]
+        u += cp[o + nc] * e
+        if ni == 2:
+            u += cp[o + nc + 1] * ed
+        return u + p2 * Tm, e, math.nan, ed
     e = y_th - thm
     Sval = (y_rt - thdm) + p0 * e
     absS = abs(Sval)
@@ -167,15 +186,36 @@ def _control(ctype, use_tanh, comp, P, y_th, y_rt, rs, thm, thdm, Tm, c0, c1):
 
 
 @njit(inline="always")
-def _update(ctype, P, dt, ew, cw, es, cs, T, uc, e, absS, c0, c1):
+def _update(ctype, P, cp, xc, xn, s, dt, ew, cw, es, cs, T, uc, e, absS, c0, c1):
     """The controller states one sample on, given the applied torque ``T`` (anti-windup).
 
     PID: ``I += dt (ki e + (T - u_c) / T_t)`` (back-calculation, forward Euler). VSOFC: ``w`` and
-    ``gamma`` of Eqs. 28 and 41c, inputs held over the sample (``hold_coefficients``).
+    ``gamma`` of Eqs. 28 and 41c, inputs held over the sample (``hold_coefficients``). LTI:
+    ``x <- A x + B v`` in ``xc[:, s]``, except, with conditional integration on, when the wheel
+    is limited (``T != u_c``) and the step would drive the command further past the limit
+    (``(u_c - T) C (x_next - x) > 0``): then ``x`` is held.
     """
     p0, p1, p2, p3, Hg, Pig, kconst, inv1m, use_tanh, beta, comp, sigma, ff, inv_bhat, bhat = P
     if ctype == PID:
         return c0 + dt * (p1 * e + p3 * (T - uc)), c1
+    if ctype == LTI:
+        nc = int(p0)
+        ni = int(p1)
+        ob = LTI_HEAD + nc * nc
+        oc = ob + nc * ni
+        du = 0.0
+        for i in range(nc):
+            acc = cp[ob + i * ni] * e
+            if ni == 2:
+                acc += cp[ob + i * ni + 1] * absS
+            for j in range(nc):
+                acc += cp[LTI_HEAD + i * nc + j] * xc[j, s]
+            xn[i] = acc
+            du += cp[oc + i] * (acc - xc[i, s])
+        if not (p3 > 0.5 and T != uc and (uc - T) * du > 0.0):
+            for i in range(nc):
+                xc[i, s] = xn[i]
+        return c0, c1
     w = ew * c0 + cw * (p2 * absS + p3)
     if comp:
         return w, es * c1 + cs * bhat * (T - uc)
@@ -215,16 +255,23 @@ def _plant_input(db0, dbamp, sinDB_k, T, d):
     return (1.0 + db0 + dbamp * sinDB_k) * T + d
 
 
-@njit(cache=True, nogil=True)
-def _loop_single(steps, dt, nb, n, Phi, Gam, Cth, Crt, xi, rs, thm, thdm, Tm, sinDB, ctype, cp,
-                 ew, cw, es, cs, umin, umax, lag_keep, rate_step, db0, dbamp, dist, noise_th,
-                 noise_rt, has_noise, c0, c1, out_th, out_rt, out_Tc, out_T, out_S, out_g,
-                 out_xi, status):
+# The loops take their arguments grouped in tuples (see closed_loop).
+
+@njit(inline="always")
+def _loop_single(ctype, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status):
     """The time loop of one recorded run (B == 1): scalar code, stops at divergence.
 
     The energy is not computed here: :func:`energy_series` fills it in afterwards from
     ``out_xi``. The law, actuator and plant step are the batch loop's own functions.
     """
+    steps, dt, nb, n = sizes
+    Phi, Gam, Cth, Crt = plant
+    rs, thm, thdm, Tm, sinDB = ref
+    ew, cw, es, cs = hold
+    umin, umax, lag_keep, rate_step = act
+    db0, dbamp, dist, noise_th, noise_rt, has_noise = inp
+    c0, c1, xc, xn = state
+    out_th, out_rt, out_Tc, out_T, out_S, out_g, out_E, out_xi = outs
     P = _params(cp)
     Tprev = 0.0
     for k in range(steps + 1):
@@ -242,8 +289,8 @@ def _loop_single(steps, dt, nb, n, Phi, Gam, Cth, Crt, xi, rs, thm, thdm, Tm, si
         if has_noise:
             thm_ += noise_th[k, 0]
             rtm_ += noise_rt[k, 0]
-        uc, e, Sval, absS = _control(ctype, P[8], P[10], P, thm_, rtm_, rs[k], thm[k], thdm[k],
-                                     Tm[k], c0, c1)
+        uc, e, Sval, absS = _control(ctype, P[8], P[10], P, cp, xc, 0, thm_, rtm_, rs[k], thm[k],
+                                     thdm[k], Tm[k], c0, c1)
         T = _actuate(uc, umin[0], umax[0], Tprev, rate_step, lag_keep)
         Tprev = T
         out_th[k, 0] = th
@@ -254,19 +301,25 @@ def _loop_single(steps, dt, nb, n, Phi, Gam, Cth, Crt, xi, rs, thm, thdm, Tm, si
         out_g[k, 0] = c1
         if k == steps:
             return
-        c0, c1 = _update(ctype, P, dt, ew, cw, es, cs, T, uc, e, absS, c0, c1)
+        c0, c1 = _update(ctype, P, cp, xc, xn, 0, dt, ew, cw, es, cs, T, uc, e, absS, c0, c1)
         u = _plant_input(db0[0], dbamp[0], sinDB[k], T, dist[k, 0])
         for b in range(nb):
             _advance(Phi, Gam, xi, b, 0, u)
 
 
-@njit(cache=True, nogil=True)
-def _loop_batch(steps, dt, nb, n, r0, Phi, Gam, Cth, Crt, R, xi, rs, thm, thdm, Tm, sinDB,
-                ctype, cp, ew, cw, es, cs, umin, umax, lag_keep, rate_step, db0, dbamp, dist,
-                noise_th, noise_rt, has_noise, c0_init, c1_init, out_th, out_rt, out_Tc, out_T,
-                out_S, out_g, out_E, out_xi, record_xi, status):
+@njit(inline="always")
+def _loop_batch(ctype, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
+                status):
     """The time loop of a batch: outputs and energy in phases over the batch axis, then the
-    single run's law, actuator and plant step for each sample."""
+    single run's law, actuator, controller update and plant step, each a phase."""
+    steps, dt, nb, n = sizes
+    Phi, Gam, Cth, Crt = plant
+    rs, thm, thdm, Tm, sinDB = ref
+    ew, cw, es, cs = hold
+    umin, umax, lag_keep, rate_step = act
+    db0, dbamp, dist, noise_th, noise_rt, has_noise = inp
+    c0_init, c1_init, xc, xn = state
+    out_th, out_rt, out_Tc, out_T, out_S, out_g, out_E, out_xi = outs
     B = Phi.shape[2]
     P = _params(cp)
     use_tanh, comp = P[8], P[10]
@@ -321,29 +374,34 @@ def _loop_batch(steps, dt, nb, n, r0, Phi, Gam, Cth, Crt, R, xi, rs, thm, thdm, 
         # the dispatch outside the loop over the batch: each loop a specialised copy of the law
         if ctype == PID:
             for s in range(B):
-                uc_[s], e_[s], S_[s], absS_[s] = _control(PID, False, False, P, mth[s], mrt[s],
-                                                          rs[k], thm[k], thdm[k], Tm[k], c0[s],
-                                                          c1[s])
-        elif use_tanh and comp:
+                uc_[s], e_[s], S_[s], absS_[s] = _control(PID, False, False, P, cp, xc, s,
+                                                          mth[s], mrt[s], rs[k], thm[k], thdm[k],
+                                                          Tm[k], c0[s], c1[s])
+        elif ctype == VSOFC and use_tanh and comp:
             for s in range(B):
-                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, True, True, P, mth[s], mrt[s],
-                                                          rs[k], thm[k], thdm[k], Tm[k], c0[s],
-                                                          c1[s])
-        elif use_tanh:
+                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, True, True, P, cp, xc, s,
+                                                          mth[s], mrt[s], rs[k], thm[k], thdm[k],
+                                                          Tm[k], c0[s], c1[s])
+        elif ctype == VSOFC and use_tanh:
             for s in range(B):
-                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, True, False, P, mth[s], mrt[s],
-                                                          rs[k], thm[k], thdm[k], Tm[k], c0[s],
-                                                          c1[s])
-        elif comp:
+                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, True, False, P, cp, xc, s,
+                                                          mth[s], mrt[s], rs[k], thm[k], thdm[k],
+                                                          Tm[k], c0[s], c1[s])
+        elif ctype == VSOFC and comp:
             for s in range(B):
-                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, False, True, P, mth[s], mrt[s],
-                                                          rs[k], thm[k], thdm[k], Tm[k], c0[s],
-                                                          c1[s])
+                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, False, True, P, cp, xc, s,
+                                                          mth[s], mrt[s], rs[k], thm[k], thdm[k],
+                                                          Tm[k], c0[s], c1[s])
+        elif ctype == VSOFC:
+            for s in range(B):
+                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, False, False, P, cp, xc, s,
+                                                          mth[s], mrt[s], rs[k], thm[k], thdm[k],
+                                                          Tm[k], c0[s], c1[s])
         else:
             for s in range(B):
-                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, False, False, P, mth[s],
-                                                          mrt[s], rs[k], thm[k], thdm[k], Tm[k],
-                                                          c0[s], c1[s])
+                uc_[s], e_[s], S_[s], absS_[s] = _control(LTI, False, False, P, cp, xc, s,
+                                                          mth[s], mrt[s], rs[k], thm[k], thdm[k],
+                                                          Tm[k], c0[s], c1[s])
         for s in range(B):
             T_[s] = _actuate(uc_[s], umin[s], umax[s], Tprev[s], rate_step, lag_keep)
         for s in range(B):
@@ -358,8 +416,8 @@ def _loop_batch(steps, dt, nb, n, r0, Phi, Gam, Cth, Crt, R, xi, rs, thm, thdm, 
         if k == steps:
             break
         for s in range(B):
-            c0[s], c1[s] = _update(ctype, P, dt, ew, cw, es, cs, T_[s], uc_[s], e_[s],
-                                   absS_[s], c0[s], c1[s])
+            c0[s], c1[s] = _update(ctype, P, cp, xc, xn, s, dt, ew, cw, es, cs, T_[s], uc_[s],
+                                   e_[s], absS_[s], c0[s], c1[s])
         for s in range(B):
             u_[s] = _plant_input(db0[s], dbamp[s], sinDB[k], T_[s], dist[k, s])
         # --- plant: exact ZOH in modal blocks ------------------------------------------------
@@ -368,13 +426,394 @@ def _loop_batch(steps, dt, nb, n, r0, Phi, Gam, Cth, Crt, R, xi, rs, thm, thdm, 
                 _advance(Phi, Gam, xi, b, s, u_[s])
 
 
-@njit(cache=True, nogil=True)
 def closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, xi0,
                 rs, thm, thdm, Tm, sinDB,
                 ctype, cp, umin, umax, lag_keep, rate_step,
                 db0, dbamp, dist, noise_th, noise_rt, has_noise,
                 out_th, out_rt, out_Tc, out_T, out_S, out_g, out_E, out_xi, record_xi,
                 status):
+    if ctype not in _LAWS:
+        raise ValueError(f"controller code {ctype!r}: not a kernel law {sorted(_LAWS)}")
+    B = Phi.shape[2]
+    single = B == 1 and bool(record_xi)
+    xi, R, r0, hold, state = _prepare(ctype, dt, Q, xi0, cp)
+    sizes = (int(steps), float(dt), Phi.shape[0], 2 * Phi.shape[0])
+    ref = (rs, thm, thdm, Tm, sinDB)
+    act = (umin, umax, float(lag_keep), float(rate_step))
+    inp = (db0, dbamp, dist, noise_th, noise_rt, bool(has_noise))
+    outs = (out_th, out_rt, out_Tc, out_T, out_S, out_g, out_E, out_xi)
+    single_loop, batch_loop = _LAWS[ctype]
+    if single:
+        single_loop(sizes, (Phi, Gam, Cth, Crt), xi, ref, cp, hold, act, inp, state, outs,
+                    status)
+        energy_series(out_xi, R, r0, out_E, status)
+    else:
+        batch_loop(sizes, r0, (Phi, Gam, Cth, Crt), R, xi, ref, cp, hold, act, inp, state, outs,
+                   bool(record_xi), status)
+
+
+@njit(cache=True, nogil=True)
+def _prepare(ctype, dt, Q, xi0, cp):
+    """The modal state, the energy factor ``R`` (rows ``>= r0``), the filters' hold
+    coefficients and the controller's initial state, for the loops."""
+    n = Q.shape[0]
+    scale = 0.0
+    for i in range(n):
+        scale = max(scale, abs(Q[i, i]))
+    tiny = 1e-14 * scale
+    for i in range(n):
+        d = Q[i, i]
+        for k in range(i):
+            d -= R[k, i] * R[k, i]
+        if d <= tiny:
+            continue
+        piv = math.sqrt(d)
+        R[i, i] = piv
+        for j in range(i + 1, n):
+            v = Q[i, j]
+            for k in range(i):
+                v -= R[k, i] * R[k, j]
+            R[i, j] = v / piv
+
+
+@njit(cache=True, nogil=True)
+def hold_coefficients(a, dt):
+    """``(exp(-a dt), (1 - exp(-a dt)) / a)``: ``x' = -a x + v`` over one sample, ``v`` held.
+
+    The second coefficient as ``dt * phi(a dt)``, ``phi(h) = -expm1(-h) / h`` (``phi(0) = 1``):
+    correctly rounded for every ``a > 0``, and exactly ``dt`` in the limit ``a -> 0``, where
+    ``(1 - exp(-a dt)) / a`` cancels to 0 (``a dt`` below 1.1e-16) and loses ``log10(1 / (a dt))``
+    digits before that.
+    """
+    h = a * dt
+    phi = 1.0 if h == 0.0 else -math.expm1(-h) / h
+    return math.exp(-h), dt * phi
+
+
+@njit(cache=True, nogil=True)
+def _params(cp):
+    """The controller parameters of ``cp`` as scalars (layout: controllers/*.as_array)."""
+    return (cp[0], cp[1], cp[2], cp[3], cp[4], cp[5], cp[6], cp[7], cp[8] > 0.5, cp[9],
+            cp[10] > 0.5, cp[11], cp[13], cp[14], cp[15])
+
+
+# --- the formulas, each written once: both loop forms call these -------------------------------
+# They are inlined into the loops (``inline="always"``, so no call cost) and live in this file:
+# Numba's disk cache keys a function on its own file only, and an inlined callee edited in
+# another file would be served stale (docs/develop.md, "Numba cache").
+
+@njit(inline="always")
+def _control(ctype, use_tanh, comp, P, cp, xc, s, y_th, y_rt, rs, thm, thdm, Tm, c0, c1):
+    """The law: ``(u_c, e, S, aux)`` from the measured hub angle and rate and the reference.
+
+    ``c0, c1`` the controller's states (PID: the integral, unused; VSOFC: ``w``, ``gamma``).
+    ``use_tanh`` and ``comp`` are the VSOFC's switches, passed apart from ``P`` so that a caller
+    may pass them as constants (the batch loop does: one specialised loop per case).
+    PID (pid.py): ``e = r_s - theta``, ``u_c = kp e + I - kd theta'``. VSOFC (vsofc.py,
+    Eqs. 23, 30, 39, 41b): ``S = e' + lam e``, ``k = (H w + Pi |S| + delta_bar + eta) /
+    (1 - delta_B)``, ``u_c = ff T_m - (k sw(S - gamma) + sigma gamma) / b_hat``.
+    """
+    p0, p1, p2, p3, Hg, Pig, kconst, inv1m, _, beta, _, sigma, ff, inv_bhat, bhat = P
+    if ctype == PID:
+        e = rs - y_th
+        return p0 * e + c0 - p2 * y_rt, e, math.nan, 0.0
+    if ctype == LTI:
+        # discrete state space on v = [e, e'] (or e), e = theta_m - theta: u = C x + D v + ff T_m
+        # (layout: controllers/lti.py, as_array); aux carries e' to _update
+        nc = int(p0)
+        ni = int(p1)
+        e = thm - y_th
+        ed = thdm - y_rt
+        o = LTI_HEAD + nc * nc + nc * ni
+        u = 0.0
+        for j in range(nc):
+            u += cp[o + j] * xc[j, s]
+        u += cp[o + nc] * e
+        if ni == 2:
+            u += cp[o + nc + 1] * ed
+        return u + p2 * Tm, e, math.nan, ed
+    e = y_th - thm
+    Sval = (y_rt - thdm) + p0 * e
+    absS = abs(Sval)
+    kg = (Hg * c0 + Pig * absS + kconst) * inv1m
+    z = Sval - c1 if comp else Sval
+    if use_tanh:
+        sw = math.tanh(beta * z)
+    else:
+        sw = 1.0 if z > 0.0 else (-1.0 if z < 0.0 else 0.0)
+    uc = ff * Tm - inv_bhat * (kg * sw + (sigma * c1 if comp else 0.0))
+    return uc, e, Sval, absS
+
+
+@njit(inline="always")
+def _update(ctype, P, cp, xc, xn, s, dt, ew, cw, es, cs, T, uc, e, absS, c0, c1):
+    """The controller states one sample on, given the applied torque ``T`` (anti-windup).
+
+    PID: ``I += dt (ki e + (T - u_c) / T_t)`` (back-calculation, forward Euler). VSOFC: ``w`` and
+    ``gamma`` of Eqs. 28 and 41c, inputs held over the sample (``hold_coefficients``). LTI:
+    ``x <- A x + B v`` in ``xc[:, s]``, except, with conditional integration on, when the wheel
+    is limited (``T != u_c``) and the step would drive the command further past the limit
+    (``(u_c - T) C (x_next - x) > 0``): then ``x`` is held.
+    """
+    p0, p1, p2, p3, Hg, Pig, kconst, inv1m, use_tanh, beta, comp, sigma, ff, inv_bhat, bhat = P
+    if ctype == PID:
+        return c0 + dt * (p1 * e + p3 * (T - uc)), c1
+    if ctype == LTI:
+        nc = int(p0)
+        ni = int(p1)
+        ob = LTI_HEAD + nc * nc
+        oc = ob + nc * ni
+        du = 0.0
+        for i in range(nc):
+            acc = cp[ob + i * ni] * e
+            if ni == 2:
+                acc += cp[ob + i * ni + 1] * absS
+            for j in range(nc):
+                acc += cp[LTI_HEAD + i * nc + j] * xc[j, s]
+            xn[i] = acc
+            du += cp[oc + i] * (acc - xc[i, s])
+        if not (p3 > 0.5 and T != uc and (uc - T) * du > 0.0):
+            for i in range(nc):
+                xc[i, s] = xn[i]
+        return c0, c1
+    w = ew * c0 + cw * (p2 * absS + p3)
+    if comp:
+        return w, es * c1 + cs * bhat * (T - uc)
+    return w, c1
+
+
+@njit(inline="always")
+def _actuate(uc, lo, hi, Tprev, rate_step, lag_keep):
+    """The applied torque: saturation (Eq. 42), then the rate limit, then the first-order lag."""
+    T = uc
+    if T > hi:
+        T = hi
+    elif T < lo:
+        T = lo
+    if rate_step > 0.0:
+        if T > Tprev + rate_step:
+            T = Tprev + rate_step
+        elif T < Tprev - rate_step:
+            T = Tprev - rate_step
+    if lag_keep > 0.0:
+        T = lag_keep * Tprev + (1.0 - lag_keep) * T
+    return T
+
+
+@njit(inline="always")
+def _advance(Phi, Gam, xi, b, s, u):
+    """The plant one sample on, modal block ``b`` of sample ``s``: the exact ZOH update."""
+    x0 = xi[2 * b, s]
+    x1 = xi[2 * b + 1, s]
+    xi[2 * b, s] = Phi[b, 0, s] * x0 + Phi[b, 1, s] * x1 + Gam[2 * b, s] * u
+    xi[2 * b + 1, s] = Phi[b, 2, s] * x0 + Phi[b, 3, s] * x1 + Gam[2 * b + 1, s] * u
+
+
+@njit(inline="always")
+def _plant_input(db0, dbamp, sinDB_k, T, d):
+    """The torque on the true plant: ``(1 + D_B(t_k)) T + d``."""
+    return (1.0 + db0 + dbamp * sinDB_k) * T + d
+
+
+# The loops take their arguments grouped in tuples (see closed_loop).
+
+@njit(inline="always")
+def _loop_single(ctype, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status):
+    """The time loop of one recorded run (B == 1): scalar code, stops at divergence.
+
+    The energy is not computed here: :func:`energy_series` fills it in afterwards from
+    ``out_xi``. The law, actuator and plant step are the batch loop's own functions.
+    """
+    steps, dt, nb, n = sizes
+    Phi, Gam, Cth, Crt = plant
+    rs, thm, thdm, Tm, sinDB = ref
+    ew, cw, es, cs = hold
+    umin, umax, lag_keep, rate_step = act
+    db0, dbamp, dist, noise_th, noise_rt, has_noise = inp
+    c0, c1, xc, xn = state
+    out_th, out_rt, out_Tc, out_T, out_S, out_g, out_E, out_xi = outs
+    P = _params(cp)
+    Tprev = 0.0
+    for k in range(steps + 1):
+        th = 0.0
+        rt = 0.0
+        for i in range(n):
+            th += Cth[i, 0] * xi[i, 0]
+            rt += Crt[i, 0] * xi[i, 0]
+            out_xi[k, i, 0] = xi[i, 0]
+        if not (math.isfinite(th) and math.isfinite(rt)):
+            status[0] = k
+            return
+        thm_ = th
+        rtm_ = rt
+        if has_noise:
+            thm_ += noise_th[k, 0]
+            rtm_ += noise_rt[k, 0]
+        uc, e, Sval, absS = _control(ctype, P[8], P[10], P, cp, xc, 0, thm_, rtm_, rs[k], thm[k],
+                                     thdm[k], Tm[k], c0, c1)
+        T = _actuate(uc, umin[0], umax[0], Tprev, rate_step, lag_keep)
+        Tprev = T
+        out_th[k, 0] = th
+        out_rt[k, 0] = rt
+        out_Tc[k, 0] = uc
+        out_T[k, 0] = T
+        out_S[k, 0] = Sval
+        out_g[k, 0] = c1
+        if k == steps:
+            return
+        c0, c1 = _update(ctype, P, cp, xc, xn, 0, dt, ew, cw, es, cs, T, uc, e, absS, c0, c1)
+        u = _plant_input(db0[0], dbamp[0], sinDB[k], T, dist[k, 0])
+        for b in range(nb):
+            _advance(Phi, Gam, xi, b, 0, u)
+
+
+@njit(inline="always")
+def _loop_batch(ctype, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
+                status):
+    """The time loop of a batch: outputs and energy in phases over the batch axis, then the
+    single run's law, actuator, controller update and plant step, each a phase."""
+    steps, dt, nb, n = sizes
+    Phi, Gam, Cth, Crt = plant
+    rs, thm, thdm, Tm, sinDB = ref
+    ew, cw, es, cs = hold
+    umin, umax, lag_keep, rate_step = act
+    db0, dbamp, dist, noise_th, noise_rt, has_noise = inp
+    c0_init, c1_init, xc, xn = state
+    out_th, out_rt, out_Tc, out_T, out_S, out_g, out_E, out_xi = outs
+    B = Phi.shape[2]
+    P = _params(cp)
+    use_tanh, comp = P[8], P[10]
+    th_ = np.zeros(B)
+    rt_ = np.zeros(B)
+    E_ = np.zeros(B)
+    y_ = np.zeros(B)
+    mth = np.zeros(B)
+    mrt = np.zeros(B)
+    u_ = np.zeros(B)
+    e_ = np.zeros(B)
+    S_ = np.zeros(B)
+    absS_ = np.zeros(B)
+    uc_ = np.zeros(B)
+    T_ = np.zeros(B)
+    c0 = np.full(B, c0_init)
+    c1 = np.full(B, c1_init)
+    Tprev = np.zeros(B)
+    for k in range(steps + 1):
+        # --- outputs theta, theta' and energy E (linear in xi) --------------------------------
+        for s in range(B):
+            th_[s] = 0.0
+            rt_[s] = 0.0
+            E_[s] = 0.0
+        for i in range(n):
+            for s in range(B):
+                th_[s] += Cth[i, s] * xi[i, s]
+                rt_[s] += Crt[i, s] * xi[i, s]
+        for r in range(r0, n):
+            for s in range(B):
+                y_[s] = 0.0
+            for j in range(r, n):
+                for s in range(B):
+                    y_[s] += R[r, j, s] * xi[j, s]
+            for s in range(B):
+                E_[s] += y_[s] * y_[s]
+        if record_xi:
+            for i in range(n):
+                for s in range(B):
+                    out_xi[k, i, s] = xi[i, s]
+        for s in range(B):
+            if status[s] < 0 and not (math.isfinite(th_[s]) and math.isfinite(rt_[s])
+                                      and math.isfinite(E_[s])):
+                status[s] = k
+            mth[s] = th_[s]
+            mrt[s] = rt_[s]
+        if has_noise:
+            for s in range(B):
+                mth[s] += noise_th[k, s]
+                mrt[s] += noise_rt[k, s]
+        # --- control law, actuator, record, controller states: each a phase over the batch ---
+        # the dispatch outside the loop over the batch: each loop a specialised copy of the law
+        if ctype == PID:
+            for s in range(B):
+                uc_[s], e_[s], S_[s], absS_[s] = _control(PID, False, False, P, cp, xc, s,
+                                                          mth[s], mrt[s], rs[k], thm[k], thdm[k],
+                                                          Tm[k], c0[s], c1[s])
+        elif ctype == VSOFC and use_tanh and comp:
+            for s in range(B):
+                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, True, True, P, cp, xc, s,
+                                                          mth[s], mrt[s], rs[k], thm[k], thdm[k],
+                                                          Tm[k], c0[s], c1[s])
+        elif ctype == VSOFC and use_tanh:
+            for s in range(B):
+                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, True, False, P, cp, xc, s,
+                                                          mth[s], mrt[s], rs[k], thm[k], thdm[k],
+                                                          Tm[k], c0[s], c1[s])
+        elif ctype == VSOFC and comp:
+            for s in range(B):
+                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, False, True, P, cp, xc, s,
+                                                          mth[s], mrt[s], rs[k], thm[k], thdm[k],
+                                                          Tm[k], c0[s], c1[s])
+        elif ctype == VSOFC:
+            for s in range(B):
+                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, False, False, P, cp, xc, s,
+                                                          mth[s], mrt[s], rs[k], thm[k], thdm[k],
+                                                          Tm[k], c0[s], c1[s])
+        else:
+            for s in range(B):
+                uc_[s], e_[s], S_[s], absS_[s] = _control(LTI, False, False, P, cp, xc, s,
+                                                          mth[s], mrt[s], rs[k], thm[k], thdm[k],
+                                                          Tm[k], c0[s], c1[s])
+        for s in range(B):
+            T_[s] = _actuate(uc_[s], umin[s], umax[s], Tprev[s], rate_step, lag_keep)
+        for s in range(B):
+            Tprev[s] = T_[s]
+            out_th[k, s] = th_[s]
+            out_rt[k, s] = rt_[s]
+            out_Tc[k, s] = uc_[s]
+            out_T[k, s] = T_[s]
+            out_S[k, s] = S_[s]
+            out_g[k, s] = c1[s]
+            out_E[k, s] = E_[s]
+        if k == steps:
+            break
+        for s in range(B):
+            c0[s], c1[s] = _update(ctype, P, cp, xc, xn, s, dt, ew, cw, es, cs, T_[s], uc_[s],
+                                   e_[s], absS_[s], c0[s], c1[s])
+        for s in range(B):
+            u_[s] = _plant_input(db0[s], dbamp[s], sinDB[k], T_[s], dist[k, s])
+        # --- plant: exact ZOH in modal blocks ------------------------------------------------
+        for b in range(nb):
+            for s in range(B):
+                _advance(Phi, Gam, xi, b, s, u_[s])
+
+
+def closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, xi0,
+                rs, thm, thdm, Tm, sinDB,
+                ctype, cp, umin, umax, lag_keep, rate_step,
+                db0, dbamp, dist, noise_th, noise_rt, has_noise,
+                out_th, out_rt, out_Tc, out_T, out_S, out_g, out_E, out_xi, record_xi,
+                status):
+    if ctype not in _LAWS:
+        raise ValueError(f"controller code {ctype!r}: not a kernel law {sorted(_LAWS)}")
+    B = Phi.shape[2]
+    single = B == 1 and bool(record_xi)
+    xi, R, r0, hold, state = _prepare(ctype, dt, Q, xi0, cp)
+    sizes = (int(steps), float(dt), Phi.shape[0], 2 * Phi.shape[0])
+    ref = (rs, thm, thdm, Tm, sinDB)
+    act = (umin, umax, float(lag_keep), float(rate_step))
+    inp = (db0, dbamp, dist, noise_th, noise_rt, bool(has_noise))
+    outs = (out_th, out_rt, out_Tc, out_T, out_S, out_g, out_E, out_xi)
+    single_loop, batch_loop = _LAWS[ctype]
+    if single:
+        single_loop(sizes, (Phi, Gam, Cth, Crt), xi, ref, cp, hold, act, inp, state, outs,
+                    status)
+        energy_series(out_xi, R, r0, out_E, status)
+    else:
+        batch_loop(sizes, r0, (Phi, Gam, Cth, Crt), R, xi, ref, cp, hold, act, inp, state, outs,
+                   bool(record_xi), status)
+
+
+@njit(cache=True, nogil=True)
+def _prepare(ctype, dt, Q, xi0, cp):
     """Run ``steps`` controller samples for a batch of B plants.
 
     Phi (nb, 4, B) 2x2 blocks row-major, Gam (2nb, B): the exact ZOH update of each plant in
@@ -385,16 +824,17 @@ def closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, xi0,
     db0, dbamp (B): D_B(t_k) = db0 + dbamp sinDB[k]. dist (steps+1, B) torque; noise_th,
     noise_rt likewise (or (1, B), unused).
     Outputs (steps+1, B); out_xi (steps+1, 2nb, B) when record_xi. status (B,): -1 ok, else
-    the sample index at which the state became non-finite.
+    the sample index at which the state became non-finite. (Grouped: plant = (Phi, Gam, Cth,
+    Crt, Q, xi0), ref = (rs, thm, thdm, Tm, sinDB), act = (umin, umax, lag_keep, rate_step),
+    inp = (db0, dbamp, dist, noise_th, noise_rt, has_noise), outs = (out_th, ..., out_xi).)
 
     A batch (B > 1) runs each step in phases, each a loop over the batch (the last axis,
     contiguous): outputs, energy, control law, plant update. A single run (B == 1) runs the same
     arithmetic fused per step (no loops of length one). Every sample's arithmetic is the same,
     in the same order, in both forms, so a batch member equals its single run bit for bit.
     """
-    nb = Phi.shape[0]
-    n = 2 * nb
-    B = Phi.shape[2]
+    n = Q.shape[0]
+    B = Q.shape[2]
     xi = xi0.copy()
     # Energy E = xi^T Q xi = |R xi|^2 with Q = R^T R (Cholesky; rows of R stay zero along the
     # null directions of Q, the rigid mode, so they are skipped: rows r < r0).
@@ -413,17 +853,53 @@ def closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, xi0,
     else:
         ew = cw = es = cs = c0 = 0.0   # the PID's integral starts at 0
     c1 = 0.0                           # gamma(0) = 0
-    if B == 1 and record_xi:
-        _loop_single(steps, dt, nb, n, Phi, Gam, Cth, Crt, xi, rs, thm, thdm, Tm, sinDB, ctype,
-                     cp, ew, cw, es, cs, umin, umax, lag_keep, rate_step, db0, dbamp, dist,
-                     noise_th, noise_rt, has_noise, c0, c1, out_th, out_rt, out_Tc, out_T, out_S,
-                     out_g, out_xi, status)
-        energy_series(out_xi, R, r0, out_E, status)
-    else:
-        _loop_batch(steps, dt, nb, n, r0, Phi, Gam, Cth, Crt, R, xi, rs, thm, thdm, Tm, sinDB,
-                    ctype, cp, ew, cw, es, cs, umin, umax, lag_keep, rate_step, db0, dbamp,
-                    dist, noise_th, noise_rt, has_noise, c0, c1, out_th, out_rt, out_Tc, out_T,
-                    out_S, out_g, out_E, out_xi, record_xi, status)
+    # the LTI controller's state (nc, B), x(0) = 0, and a scratch row (unused by the others)
+    nc = int(cp[0]) if ctype == LTI else 1
+    xc = np.zeros((nc, B))
+    xn = np.zeros(nc)
+    return xi, R, r0, (ew, cw, es, cs), (c0, c1, xc, xn)
+
+
+# --- one compiled copy of the loops per law: the only per-law lines of the engine -------------
+@njit(cache=True, nogil=True)
+def _single_pid(sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status):
+    _loop_single(PID, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status)
+
+
+@njit(cache=True, nogil=True)
+def _batch_pid(sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
+              status):
+    _loop_batch(PID, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
+                status)
+
+
+@njit(cache=True, nogil=True)
+def _single_vsofc(sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status):
+    _loop_single(VSOFC, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status)
+
+
+@njit(cache=True, nogil=True)
+def _batch_vsofc(sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
+                status):
+    _loop_batch(VSOFC, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
+                status)
+
+
+@njit(cache=True, nogil=True)
+def _single_lti(sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status):
+    _loop_single(LTI, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status)
+
+
+@njit(cache=True, nogil=True)
+def _batch_lti(sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
+              status):
+    _loop_batch(LTI, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
+                status)
+
+
+#: controller code -> its compiled loops (single run, batch)
+_LAWS = {PID: (_single_pid, _batch_pid), VSOFC: (_single_vsofc, _batch_vsofc),
+         LTI: (_single_lti, _batch_lti)}
 
 
 @njit(cache=True, nogil=True)

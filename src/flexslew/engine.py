@@ -175,7 +175,7 @@ def _prepare_common(nominal, controller, reference, shaper, duration, dt):
     ref = reference.trajectory(nominal, rs, dt)
     ref["r_s"] = rs
     b_hat = nominal.nominal_input_gain()
-    cp = np.ascontiguousarray(controller.as_array(b_hat), dtype=float)
+    cp = np.ascontiguousarray(controller.as_array(b_hat, dt), dtype=float)
     return steps, reference, ref, cp
 
 
@@ -213,7 +213,8 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
     umax = np.array([s.actuator.limits[1] for s in samples])
     db0 = np.array([s.uncertainty.input_gain for s in samples])
     dbamp = np.array([s.uncertainty.input_gain_amplitude for s in samples])
-    wdb = {s.uncertainty.input_gain_frequency for s in samples if s.uncertainty.input_gain_amplitude}
+    wdb = {s.uncertainty.input_gain_frequency for s in samples
+           if s.uncertainty.input_gain_amplitude}
     if len(wdb) > 1:
         raise SimulationError("input_gain_frequency must be the same in every sample of a batch")
     wdb = wdb.pop() if wdb else 0.0

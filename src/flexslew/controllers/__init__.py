@@ -1,4 +1,5 @@
-"""Feedback controllers: the PID + anti-windup baseline and the VSOFC (paper Secs. 3.2-3.3, 4.1).
+"""Feedback controllers: the PID + anti-windup baseline and the VSOFC (paper Secs. 3.2-3.3, 4.1),
+and any linear controller from python-control (``LTIController``).
 
 Controllers are parameter objects (frozen dataclasses) following the protocol of
 :class:`~flexslew.controllers.base.Controller`, registered by kind in :data:`REGISTRY`; the
@@ -6,8 +7,9 @@ compiled engine reads them through ``code`` and ``as_array()``.
 """
 
 from .base import REGISTRY, Controller, Signals, get, kinds, register
+from .lti import LTIController, lead_lag, lqr_rigid, pd_notch
 from .pid import PIDAntiWindup
 from .vsofc import VSOFC
 
 __all__ = ["Controller", "Signals", "REGISTRY", "register", "get", "kinds", "PIDAntiWindup",
-           "VSOFC"]
+           "VSOFC", "LTIController", "pd_notch", "lead_lag", "lqr_rigid"]

@@ -20,9 +20,9 @@ from ..errors import ControllerError
 
 __all__ = ["Controller", "Signals", "REGISTRY", "register", "get", "kinds", "KERNEL_CODES"]
 
-#: The laws the compiled kernel has (``_kernels.PID``, ``_kernels.VSOFC``; a test checks that
+#: The laws the compiled kernel has (``_kernels.PID``, ``VSOFC``, ``LTI``; a test checks that
 #: they match): a registered controller must name one of them as its ``code``.
-KERNEL_CODES = {0: "pid", 1: "vsofc"}
+KERNEL_CODES = {0: "pid", 1: "vsofc", 2: "lti"}
 
 
 class Signals(NamedTuple):
@@ -59,7 +59,7 @@ class Controller:
     4. **Inputs at each sample.** :class:`Signals`: the measured outputs ``y`` (p,), the shaped
        command ``r_s`` and the reference ``theta_m``, ``theta_m'``, ``T_m``. ``b_hat``, the
        nominal input gain of the plant the controller is designed on, is passed beside them.
-    5. **Output.** :meth:`output` ``(x, signals, b_hat) -> (u_c, recorded)``: the commanded
+    5. **Output.** :meth:`output` ``(x, signals, b_hat, dt) -> (u_c, recorded)``: the commanded
        torque ``u_c`` (float; m = 1 input today) and a tuple of the values of the channels
        named in ``channels``. It must not change ``x``.
     6. **Update, with the applied torque.** After the actuator (saturation, rate limit, lag),
@@ -70,8 +70,9 @@ class Controller:
        ``SimResult`` as ``S`` and ``gamma`` (a controller with fewer channels leaves ``S`` NaN
        and ``gamma`` 0).
     8. **Compiled form.** ``code`` (int, a key of :data:`KERNEL_CODES`) selects the law in
-       ``_kernels._control`` / ``_kernels._update``, and :meth:`as_array` ``(b_hat)`` gives
-       the flat float parameters it reads. The compiled law must compute what
+       ``_kernels._control`` / ``_kernels._update``, and :meth:`as_array` ``(b_hat, dt)``
+       gives the flat float parameters it reads (at least 16; ``dt`` the run's sample period,
+       for controllers designed in continuous time). The compiled law must compute what
        :meth:`output` and :meth:`update` compute (tests/test_controllers.py checks each
        registered controller, alone, against the kernel's run).
     9. **Registration.** :func:`register` adds the class to :data:`REGISTRY`; ``simulate``,
@@ -95,13 +96,13 @@ class Controller:
     def initial_state(self) -> np.ndarray:
         return np.zeros(self.n_states)
 
-    def output(self, x, signals: Signals, b_hat: float):
+    def output(self, x, signals: Signals, b_hat: float, dt: float):
         raise NotImplementedError
 
     def update(self, x, signals: Signals, b_hat: float, u_c: float, T: float, dt: float):
         raise NotImplementedError
 
-    def as_array(self, b_hat: float) -> np.ndarray:
+    def as_array(self, b_hat: float, dt: float | None = None) -> np.ndarray:
         raise NotImplementedError
 
 

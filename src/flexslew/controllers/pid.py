@@ -68,7 +68,7 @@ class PIDAntiWindup(Controller):
     def name(self) -> str:
         return "PID + AWC" if self.anti_windup else "PID"
 
-    def output(self, x, signals: Signals, b_hat: float):
+    def output(self, x, signals: Signals, b_hat: float, dt: float):
         """``u_c = kp e + I - kd theta'`` with ``e = r_s - theta`` (measured)."""
         e = signals.r_s - signals.y[0]
         return self.kp * e + x[0] - self.kd * signals.y[1], ()
@@ -79,7 +79,7 @@ class PIDAntiWindup(Controller):
         inv_tt = 1.0 / self.tracking_time if self.anti_windup else 0.0
         return np.array([x[0] + dt * (self.ki * e + inv_tt * (T - u_c))])
 
-    def as_array(self, b_hat: float) -> np.ndarray:
+    def as_array(self, b_hat: float, dt: float | None = None) -> np.ndarray:
         """Parameters in the order the engine reads them."""
         inv_tt = 1.0 / self.tracking_time if self.anti_windup else 0.0
         return np.array([self.kp, self.ki, self.kd, inv_tt, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,

@@ -137,7 +137,7 @@ class VSOFC(Controller):
         e = signals.y[0] - signals.theta_m
         return (signals.y[1] - signals.theta_m_rate) + self.lam * e
 
-    def output(self, x, signals: Signals, b_hat: float):
+    def output(self, x, signals: Signals, b_hat: float, dt: float):
         """``u_c`` of Eq. 30 (Eq. 41b with the compensator); records ``(S, gamma)``."""
         w, gam = x[0], x[1]
         S = self._s(signals)
@@ -163,7 +163,7 @@ class VSOFC(Controller):
             gam = es * gam + cs * b_hat * (T - u_c)
         return np.array([w, gam])
 
-    def as_array(self, b_hat: float) -> np.ndarray:
+    def as_array(self, b_hat: float, dt: float | None = None) -> np.ndarray:
         """Parameters in the order the engine reads them."""
         return np.array([self.lam, self.lam0, self.a, self.d_star, self.H, self.Pi,
                          self.delta_bar + self.eta, 1.0 / (1.0 - self.delta_B),
