@@ -325,6 +325,8 @@ BUILTINS = {
     "vsofc_sign": "fs.VSOFC()",
     "vsofc_sc_sign": "fs.VSOFC(compensator=True)",
     "vsofc_sc_tanh": "fs.VSOFC(compensator=True, switching='tanh')",
+    # not in 0.1.0 (skipped there): python-control PD + notch run as the kernel's LTI law
+    "lti_pd_notch": "fs.controllers.pd_notch(fs.FlexibleSpacecraft.paper())",
 }
 BATCH = 32
 
@@ -349,7 +351,10 @@ def measure_builtins(repeat: int = 7, duration: float = 20.0) -> dict:
                for i in range(BATCH)]
     out = {}
     for name, make in BUILTINS.items():
-        ctl = eval(make, {"fs": fs})
+        try:
+            ctl = eval(make, {"fs": fs})
+        except (AttributeError, ImportError):   # a controller the measured checkout lacks
+            continue
         for form, run, per in (("single", lambda: fs.simulate(plant, ctl, **kw), steps),
                                ("batch", lambda: fs.simulate_batch(plant, ctl, samples, **kw),
                                 steps * BATCH)):
@@ -406,7 +411,8 @@ def builtins_side_by_side(baseline: str | None, repeat: int = 7, duration: float
                      (old, measure_baseline(baseline, repeat, duration) if baseline else {})):
             for k, v in m.items():
                 d[k] = min(d.get(k, math.inf), v)
-    res = {"builtin_ns_per_step": new}
+    res = {"builtin_ns_per_step": {k: v for k, v in new.items() if not k.startswith("lti_")},
+           "lti_ns_per_step": {k: v for k, v in new.items() if k.startswith("lti_")}}
     if baseline:
         res["baseline_builtin_ns_per_step"] = old
         res["builtin_over_baseline"] = {k: new[k] / old[k] for k in new if k in old}
