@@ -330,6 +330,40 @@ BUILTINS = {
 }
 BATCH = 32
 
+USER_PYTHON = """
+from dataclasses import dataclass
+from flexslew.controllers import PythonController, register
+
+
+@register
+@dataclass(frozen=True)
+class BenchPD(PythonController):
+    kp: float = 0.675
+    kd: float = 8.1
+    kind = "bench_pd"
+
+    def output(self, x, sig, b_hat, dt):
+        e, ed = sig.theta_m - sig.y[0], sig.theta_m_rate - sig.y[1]
+        return self.kp * e + self.kd * ed + sig.T_m, ()
+
+    def update(self, x, sig, b_hat, u_c, T, dt):
+        return x
+"""
+
+
+def measure_user_python(repeat: int = 3, duration: float = 5.0) -> dict:
+    """ns per step of a PD written in Python (PythonController), called back from the
+    compiled loop, beside the same law compiled (a static-gain LTIController), single run."""
+    import flexslew as fs
+    ns = {}
+    exec(USER_PYTHON, ns)
+    plant = fs.FlexibleSpacecraft.paper()
+    steps = int(round(duration / DT))
+    kw = dict(duration=duration, dt=DT)
+    fs.simulate(plant, ns["BenchPD"](), **kw)
+    t, _ = best(lambda: fs.simulate(plant, ns["BenchPD"](), **kw), repeat)
+    return {"user_python_pd_single": t / steps * 1e9}
+
 
 def measure_builtins(repeat: int = 7, duration: float = 20.0) -> dict:
     """Kernel ns per step (single run) and per sample-step (batch of 32) of each built-in.
@@ -412,7 +446,10 @@ def builtins_side_by_side(baseline: str | None, repeat: int = 7, duration: float
             for k, v in m.items():
                 d[k] = min(d.get(k, math.inf), v)
     res = {"builtin_ns_per_step": {k: v for k, v in new.items() if not k.startswith("lti_")},
-           "lti_ns_per_step": {k: v for k, v in new.items() if k.startswith("lti_")}}
+           "lti_ns_per_step": {k: v for k, v in new.items() if k.startswith("lti_")},
+           # simulate() as a whole (the callback dominates): compare with simulate_ns_per_step
+           "user_python_ns_per_step": measure_user_python(),
+           "user_numba_ns_per_step": None}     # not built (issue 10 part 3b): see the README
     if baseline:
         res["baseline_builtin_ns_per_step"] = old
         res["builtin_over_baseline"] = {k: new[k] / old[k] for k in new if k in old}

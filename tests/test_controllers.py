@@ -88,9 +88,9 @@ def test_registry_holds_the_shipped_controllers():
 
 def test_kernel_codes_match_the_kernel():
     from flexslew import _kernels as K
-    assert KERNEL_CODES == {K.PID: "pid", K.VSOFC: "vsofc", K.LTI: "lti"}
+    assert KERNEL_CODES == {K.PID: "pid", K.VSOFC: "vsofc", K.LTI: "lti", K.PYTHON: "python"}
     assert set(K._LAWS) == set(KERNEL_CODES)
-    assert {cls.code for cls in REGISTRY.values()} == set(KERNEL_CODES)
+    assert {cls.code for cls in REGISTRY.values()} == set(KERNEL_CODES) - {K.PYTHON}
 
 
 @pytest.mark.parametrize("kind, near", [("vsofk", "vsofc"), ("PID", "pid"), ("pd", "pid")])
@@ -131,7 +131,7 @@ def test_register_refuses_malformed_classes():
         kind = "nolaw"
         code = 7
     with pytest.raises(ControllerError, match=r"NoLaw\.code = 7: must name a law of the "
-                                              r"compiled kernel, one of \[0, 1, 2\]"):
+                                              r"compiled kernel, one of \[0, 1, 2, 3\]"):
         register(NoLaw)
     assert set(REGISTRY) == {"pid", "vsofc", "lti"}   # nothing half-registered
 

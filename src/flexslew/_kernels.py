@@ -9,12 +9,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, objmode
 
 # controller codes
 PID = 0
 VSOFC = 1
 LTI = 2
+PYTHON = 3
 
 #: first slot of the LTI controller's matrices in its parameter array (controllers/lti.py)
 LTI_HEAD = 16
@@ -130,6 +131,35 @@ def hold_coefficients(a, dt):
     return math.exp(-h), dt * phi
 
 
+# --- Python controllers: the compiled loop calls back into Python (the GIL is taken) --------
+#: the Python controllers being run, by slot (``cp[0]``): one slot per closed_loop call, so
+#: concurrent runs (threads) do not share state
+PY_RUNS = {}
+
+
+def _py_output_cb(slot, s, y_th, y_rt, rs, thm, thdm, Tm):
+    return PY_RUNS[slot].output(s, y_th, y_rt, rs, thm, thdm, Tm)
+
+
+def _py_update_cb(slot, s, uc, T):
+    PY_RUNS[slot].update(s, uc, T)
+
+
+@njit(cache=True)            # the callback holds the GIL: no nogil here
+def _py_output(slot, s, y_th, y_rt, rs, thm, thdm, Tm):
+    """``(u_c, channel 1, channel 2)`` from the Python controller of ``slot``, sample ``s``."""
+    with objmode(uc="float64", r1="float64", r2="float64"):
+        uc, r1, r2 = _py_output_cb(slot, s, y_th, y_rt, rs, thm, thdm, Tm)
+    return uc, r1, r2
+
+
+@njit(cache=True)            # the callback holds the GIL: no nogil here
+def _py_update(slot, s, uc, T):
+    """Advance the Python controller of ``slot``, sample ``s``, given the applied torque."""
+    with objmode():
+        _py_update_cb(slot, s, uc, T)
+
+
 @njit(cache=True, nogil=True)
 def _params(cp):
     """The controller parameters of ``cp`` as scalars (layout: controllers/*.as_array)."""
@@ -172,6 +202,11 @@ def _control(ctype, use_tanh, comp, P, cp, xc, s, y_th, y_rt, rs, thm, thdm, Tm,
         if ni == 2:
             u += cp[o + nc + 1] * ed
         return u + p2 * Tm, e, math.nan, ed
+    if ctype == PYTHON:
+        # the controller's own Python output(); its second channel waits in xc for the record
+        uc, r1, r2 = _py_output(int(p0), s, y_th, y_rt, rs, thm, thdm, Tm)
+        xc[0, s] = r2
+        return uc, 0.0, r1, 0.0
     e = y_th - thm
     Sval = (y_rt - thdm) + p0 * e
     absS = abs(Sval)
@@ -216,10 +251,22 @@ def _update(ctype, P, cp, xc, xn, s, dt, ew, cw, es, cs, T, uc, e, absS, c0, c1)
             for i in range(nc):
                 xc[i, s] = xn[i]
         return c0, c1
+    if ctype == PYTHON:
+        _py_update(int(p0), s, uc, T)
+        return c0, c1
     w = ew * c0 + cw * (p2 * absS + p3)
     if comp:
         return w, es * c1 + cs * bhat * (T - uc)
     return w, c1
+
+
+@njit(inline="always")
+def _channel2(ctype, c1, xc, s):
+    """The second recorded channel (``SimResult.gamma``): VSOFC's gamma, a Python
+    controller's second channel, else 0."""
+    if ctype == PYTHON:
+        return xc[0, s]
+    return c1
 
 
 @njit(inline="always")
@@ -298,7 +345,7 @@ def _loop_single(ctype, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, 
         out_Tc[k, 0] = uc
         out_T[k, 0] = T
         out_S[k, 0] = Sval
-        out_g[k, 0] = c1
+        out_g[k, 0] = _channel2(ctype, c1, xc, 0)
         if k == steps:
             return
         c0, c1 = _update(ctype, P, cp, xc, xn, 0, dt, ew, cw, es, cs, T, uc, e, absS, c0, c1)
@@ -397,9 +444,14 @@ def _loop_batch(ctype, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, 
                 uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, False, False, P, cp, xc, s,
                                                           mth[s], mrt[s], rs[k], thm[k], thdm[k],
                                                           Tm[k], c0[s], c1[s])
-        else:
+        elif ctype == LTI:
             for s in range(B):
                 uc_[s], e_[s], S_[s], absS_[s] = _control(LTI, False, False, P, cp, xc, s,
+                                                          mth[s], mrt[s], rs[k], thm[k], thdm[k],
+                                                          Tm[k], c0[s], c1[s])
+        else:
+            for s in range(B):
+                uc_[s], e_[s], S_[s], absS_[s] = _control(PYTHON, False, False, P, cp, xc, s,
                                                           mth[s], mrt[s], rs[k], thm[k], thdm[k],
                                                           Tm[k], c0[s], c1[s])
         for s in range(B):
@@ -411,7 +463,7 @@ def _loop_batch(ctype, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, 
             out_Tc[k, s] = uc_[s]
             out_T[k, s] = T_[s]
             out_S[k, s] = S_[s]
-            out_g[k, s] = c1[s]
+            out_g[k, s] = _channel2(ctype, c1[s], xc, s)
             out_E[k, s] = E_[s]
         if k == steps:
             break
@@ -543,9 +595,21 @@ def _batch_lti(sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, re
                 status)
 
 
+@njit(cache=True, nogil=True)
+def _single_python(sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status):
+    _loop_single(PYTHON, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status)
+
+
+@njit(cache=True, nogil=True)
+def _batch_python(sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
+                  status):
+    _loop_batch(PYTHON, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs,
+                record_xi, status)
+
+
 #: controller code -> its compiled loops (single run, batch)
 _LAWS = {PID: (_single_pid, _batch_pid), VSOFC: (_single_vsofc, _batch_vsofc),
-         LTI: (_single_lti, _batch_lti)}
+         LTI: (_single_lti, _batch_lti), PYTHON: (_single_python, _batch_python)}
 
 
 @njit(cache=True, nogil=True)

@@ -7,6 +7,7 @@ The loop itself is compiled (``_kernels.closed_loop``); a single run is a batch 
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Sequence
@@ -15,10 +16,10 @@ import numpy as np
 
 from ._validate import _short, as_float, as_int
 from .actuator import Actuator, Sensors
-from .controllers import REGISTRY, kinds
+from .controllers import REGISTRY, Signals, kinds
 from .discretise import modal_zoh
 from .disturbance import Disturbance
-from .errors import DivergenceError, SimulationError
+from .errors import ControllerError, DivergenceError, SimulationError
 from .metrics import METRIC_KEYS, RESIDUAL_AFTER
 from .model import FlexibleSpacecraft
 from .reference import ReferenceModel
@@ -237,15 +238,100 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
     outs = [np.empty((steps + 1, B)) for _ in range(7)]
     out_xi = np.empty((steps + 1, 2 * nb, B) if record_xi else (1, 2 * nb, B))
     status = np.full(B, -1, dtype=np.int64)
-    from ._kernels import closed_loop
+    from . import _kernels
     lag_keep = math.exp(-dt / lag) if lag > 0 else 0.0
-    closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, np.zeros((2 * nb, B)),
-                ref["r_s"], ref["theta_m"], ref["theta_m_rate"], ref["T_m"], sinDB,
-                int(controller.code), cp, umin, umax, lag_keep, rate * dt,
-                db0, dbamp, dist, noise_th, noise_rt, has_noise,
-                *outs, out_xi, record_xi, status)
+    py = None
+    if controller.code == _kernels.PYTHON:       # called back from the compiled loop
+        py = _PythonRun(controller, B, float(nominal.nominal_input_gain()), dt)
+        cp[0] = py.slot
+        _kernels.PY_RUNS[py.slot] = py
+    try:
+        _kernels.closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, np.zeros((2 * nb, B)),
+                             ref["r_s"], ref["theta_m"], ref["theta_m_rate"], ref["T_m"], sinDB,
+                             int(controller.code), cp, umin, umax, lag_keep, rate * dt,
+                             db0, dbamp, dist, noise_th, noise_rt, has_noise,
+                             *outs, out_xi, record_xi, status)
+    finally:
+        if py is not None:
+            _kernels.PY_RUNS.pop(py.slot, None)
     return dict(steps=steps, reference=reference, ref=ref, plants=plants, zohs=zohs,
-                outs=outs, out_xi=out_xi, status=status, dist=dist, umin=umin, umax=umax)
+                outs=outs, out_xi=out_xi, status=status, dist=dist, umin=umin, umax=umax,
+                py_errors=py.errors if py is not None else [None] * B)
+
+
+_SLOTS = itertools.count(1)
+
+
+class _PythonRun:
+    """The state of a Python controller over the samples of one compiled run.
+
+    The kernel calls :meth:`output` then :meth:`update` for each sample ``s`` at each step.
+    A bad return value or an exception stops that sample (NaN command, so the loop marks it
+    diverged) and keeps the message; the engine raises it as a ``ControllerError``.
+    """
+
+    def __init__(self, controller, B: int, b_hat: float, dt: float):
+        self.c, self.b_hat, self.dt = controller, b_hat, dt
+        self.slot = next(_SLOTS)
+        x0 = np.asarray(controller.initial_state(), dtype=float)
+        n = controller.n_states
+        self.x = [x0.copy() for _ in range(B)]
+        self.sig = [None] * B
+        self.k = [0] * B
+        self.errors = [None] * B
+        self.nch = len(controller.channels)
+        if x0.shape != (n,) or not np.all(np.isfinite(x0)):
+            self.errors = [f"{type(controller).__name__}.initial_state() = {_short(x0)}: must "
+                           f"be {n} finite numbers (n_states = {n})"] * B
+
+    def _fail(self, s, what, got, need):
+        if self.errors[s] is None:
+            self.errors[s] = (f"{type(self.c).__name__}.{what} at t = {self.k[s] * self.dt:.6g} "
+                              f"s (sample {self.k[s]}) returned {_short(got)}: {need}")
+        return math.nan, math.nan, math.nan
+
+    def output(self, s, y_th, y_rt, rs, thm, thdm, Tm):
+        if self.errors[s] is not None:
+            return math.nan, math.nan, math.nan
+        sig = Signals(np.array([y_th, y_rt]), rs, thm, thdm, Tm)
+        self.sig[s] = sig
+        need = (f"must be (u_c, recorded): a finite real torque and a tuple of "
+                f"{self.nch} finite values (channels {self.c.channels})")
+        try:
+            out = self.c.output(self.x[s].copy(), sig, self.b_hat, self.dt)
+        except Exception as exc:   # the user's code: reported with its own message
+            return self._fail(s, "output", exc, f"raised {type(exc).__name__}: {exc}")
+        try:
+            uc, rec = out
+            uc = float(uc)
+            rec = tuple(float(v) for v in rec)
+        except (TypeError, ValueError):
+            return self._fail(s, "output", out, need)
+        if isinstance(out[0], (bool, np.bool_)) or len(rec) != self.nch or not (
+                math.isfinite(uc) and all(math.isfinite(v) for v in rec)):
+            return self._fail(s, "output", out, need)
+        rec = rec + (math.nan, 0.0)[len(rec):]
+        return uc, rec[0], rec[1]
+
+    def update(self, s, uc, T):
+        if self.errors[s] is not None:
+            return
+        n = self.c.n_states
+        try:
+            xn = self.c.update(self.x[s].copy(), self.sig[s], self.b_hat, uc, T, self.dt)
+        except Exception as exc:
+            self._fail(s, "update", exc, f"raised {type(exc).__name__}: {exc}")
+            return
+        try:
+            xn = np.asarray(xn, dtype=float)
+        except (TypeError, ValueError):
+            self._fail(s, "update", xn, f"must be the next state, {n} finite numbers")
+            return
+        if xn.shape != (n,) or not np.all(np.isfinite(xn)):
+            self._fail(s, "update", xn, f"must be the next state, {n} finite numbers")
+            return
+        self.x[s] = xn
+        self.k[s] += 1
 
 
 def simulate(plant: FlexibleSpacecraft, controller, *, reference: ReferenceModel | None = None,
@@ -304,6 +390,8 @@ def simulate(plant: FlexibleSpacecraft, controller, *, reference: ReferenceModel
     r = _run(plant, controller, [sample], reference=reference, shaper=shaper,
              duration=duration, dt=dt, record_xi=True)
     steps = r["steps"]
+    if r["py_errors"][0] is not None:
+        raise ControllerError(r["py_errors"][0])
     if r["status"][0] >= 0:
         k = int(r["status"][0])
         x = (r["zohs"][0].T @ r["out_xi"][max(k - 1, 0), :, 0])
@@ -369,6 +457,9 @@ def simulate_batch(plant: FlexibleSpacecraft, controller, samples: Sequence[Samp
     out = np.empty(len(METRIC_KEYS))
     for j in range(B):
         k = int(r["status"][j])
+        if r["py_errors"][j] is not None:
+            errors[j] = r["py_errors"][j]
+            continue
         if k >= 0:
             errors[j] = f"diverged at t = {k * dt:.6g} s (sample {k})"
             continue

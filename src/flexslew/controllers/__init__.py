@@ -6,10 +6,11 @@ Controllers are parameter objects (frozen dataclasses) following the protocol of
 compiled engine reads them through ``code`` and ``as_array()``.
 """
 
-from .base import REGISTRY, Controller, Signals, get, kinds, register
+from .base import (REGISTRY, Controller, PythonController, Signals, get, kinds,
+                   register)
 from .lti import LTIController, lead_lag, lqr_rigid, pd_notch
 from .pid import PIDAntiWindup
 from .vsofc import VSOFC
 
-__all__ = ["Controller", "Signals", "REGISTRY", "register", "get", "kinds", "PIDAntiWindup",
-           "VSOFC", "LTIController", "pd_notch", "lead_lag", "lqr_rigid"]
+__all__ = ["Controller", "PythonController", "Signals", "REGISTRY", "register", "get", "kinds",
+           "PIDAntiWindup", "VSOFC", "LTIController", "pd_notch", "lead_lag", "lqr_rigid"]

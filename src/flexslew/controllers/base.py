@@ -18,11 +18,12 @@ import numpy as np
 from .._validate import _short, as_bool, as_float
 from ..errors import ControllerError
 
-__all__ = ["Controller", "Signals", "REGISTRY", "register", "get", "kinds", "KERNEL_CODES"]
+__all__ = ["Controller", "PythonController", "Signals", "REGISTRY", "register", "get", "kinds",
+           "KERNEL_CODES"]
 
-#: The laws the compiled kernel has (``_kernels.PID``, ``VSOFC``, ``LTI``; a test checks that
-#: they match): a registered controller must name one of them as its ``code``.
-KERNEL_CODES = {0: "pid", 1: "vsofc", 2: "lti"}
+#: The laws the compiled kernel has (``_kernels.PID``, ``VSOFC``, ``LTI``, ``PYTHON``; a test
+#: checks that they match): a registered controller must name one of them as its ``code``.
+KERNEL_CODES = {0: "pid", 1: "vsofc", 2: "lti", 3: "python"}
 
 
 class Signals(NamedTuple):
@@ -78,6 +79,12 @@ class Controller:
     9. **Registration.** :func:`register` adds the class to :data:`REGISTRY`; ``simulate``,
        ``simulate_batch`` (and the scenario loader, through :func:`get`) accept registered
        controllers only.
+    10. **Python controllers.** A subclass of :class:`PythonController` needs no compiled law:
+        the compiled loop calls its :meth:`output` and :meth:`update` back at every sample
+        (the GIL is taken for the call). It must return a finite ``u_c``, ``len(channels)``
+        (at most 2) finite recorded values and a finite state of ``n_states`` entries; anything
+        else (or an exception) stops the run with a ``ControllerError`` naming the method and
+        the time.
     """
 
     kind: ClassVar[str] = ""
@@ -106,6 +113,34 @@ class Controller:
         raise NotImplementedError
 
 
+class PythonController(Controller):
+    """Base of the controllers written in Python (rule 10): subclass it as a frozen dataclass,
+    set ``kind``, ``n_states``, ``channels``, write :meth:`output` and :meth:`update`, and
+    decorate with :func:`register`.
+
+    Examples
+    --------
+    >>> from dataclasses import dataclass
+    >>> from flexslew.controllers import PythonController, register
+    >>> @register
+    ... @dataclass(frozen=True)
+    ... class MyPD(PythonController):
+    ...     kp: float = 0.675
+    ...     kd: float = 8.1
+    ...     kind = "my_pd"
+    ...     def output(self, x, sig, b_hat, dt):
+    ...         e, ed = sig.theta_m - sig.y[0], sig.theta_m_rate - sig.y[1]
+    ...         return self.kp * e + self.kd * ed + sig.T_m, ()
+    ...     def update(self, x, sig, b_hat, u_c, T, dt):
+    ...         return x
+    """
+
+    code: ClassVar[int] = 3
+
+    def as_array(self, b_hat: float, dt: float | None = None) -> np.ndarray:
+        return np.zeros(16)          # slot 0: the run's callback slot, set by the engine
+
+
 #: Registered controllers by kind.
 REGISTRY: dict[str, type] = {}
 
@@ -123,6 +158,10 @@ def register(cls):
     if kind in REGISTRY and REGISTRY[kind] is not cls:
         raise ControllerError(f"{cls.__name__}.kind = {kind!r}: already registered by "
                               f"{REGISTRY[kind].__name__}; choose another kind")
+    if not (isinstance(cls.channels, tuple) and len(cls.channels) <= 2
+            and all(isinstance(c, str) for c in cls.channels)):
+        raise ControllerError(f"{cls.__name__}.channels = {_short(cls.channels)}: must be a "
+                              f"tuple of at most 2 names (the kernel records two channels)")
     if cls.code not in KERNEL_CODES:
         raise ControllerError(f"{cls.__name__}.code = {_short(cls.code)}: must name a law of "
                               f"the compiled kernel, one of {sorted(KERNEL_CODES)}")
