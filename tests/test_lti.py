@@ -73,6 +73,25 @@ def test_equals_python_control_closed_loop(design):
     assert float(np.max(np.abs(r.theta))) > 0.3 and float(np.max(np.abs(r.torque))) > 0.1
 
 
+@pytest.mark.parametrize("design, aw", [("pd_notch_tustin", False), ("lead_lag", True),
+                                        ("pi_d_no_ff", True)])
+def test_matches_sampled_reference_path(design, aw):
+    # Truth: engine_reference (mode="sampled"): the plant and the reference model integrated by
+    # DOP853 (rtol 1e-12) between samples, the controller run by its own Python step; with
+    # saturation, D_B(t) and the disturbance.
+    from flexslew.engine_reference import simulate_reference
+    c0 = DESIGNS[design]()
+    c = LTIController(c0.system, inputs=c0.inputs, method=c0.method,
+                      feedforward=c0.feedforward, anti_windup=aw)
+    kw = dict(reference=REF, duration=3.0, dt=DT, uncertainty=Uncertainty.paper(), seed=7,
+              actuator=Actuator(torque_limit=0.3))
+    r = simulate(PLANT, c, **kw)
+    ref = simulate_reference(PLANT, c, mode="sampled", **kw)
+    assert np.any(r.torque != r.torque_command)
+    for name in ("theta", "theta_rate", "q", "torque", "torque_command", "energy"):
+        assert float(np.max(np.abs(getattr(r, name) - getattr(ref, name)))) <= 1e-9, name
+
+
 def test_notch_sits_at_the_first_unconstrained_mode():
     # Truth: N(j w1) = 0 for zeta_zero = 0, w1 the first free-free frequency (model.py).
     c = pd_notch(PLANT)

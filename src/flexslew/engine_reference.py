@@ -9,7 +9,9 @@
     The same digital controller as the engine (the same equations in the same order: PID with
     back-calculation; VSOFC ``S``, ``w``, ``k``, ``gamma``; saturation, rate limit, lag; ``D_B(t_k)``
     and the disturbance held over the sample); the plant and the reference model integrated by
-    DOP853 from sample to sample. Agrees with ``simulate`` to the integrator's tolerance.
+    DOP853 from sample to sample. Agrees with ``simulate`` to the integrator's tolerance. Any
+    other controller (``LTIController``, a ``PythonController``) is run through its own Python
+    protocol step (``output``, then ``update`` with the applied torque).
 ``mode="continuous"``
     The continuous-time closed loop as one ODE: plant, reference model, and the controller states
     (integrator, or ``w`` and ``gamma``), the command ``shaper.step(t)`` with its jumps as
@@ -27,7 +29,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from .actuator import Actuator, Sensors
-from .controllers import PIDAntiWindup, VSOFC
+from .controllers import Controller, PIDAntiWindup, Signals, VSOFC
 from .disturbance import Disturbance
 from .errors import SimulationError
 from .model import FlexibleSpacecraft
@@ -83,8 +85,15 @@ def simulate_reference(plant: FlexibleSpacecraft, controller, *,
     """
     if mode not in ("sampled", "continuous"):
         raise SimulationError(f"mode = {mode!r}: must be 'sampled' or 'continuous'")
-    if not isinstance(controller, (PIDAntiWindup, VSOFC)):
-        raise SimulationError(f"controller = {controller!r}: must be a PIDAntiWindup or VSOFC")
+    if not isinstance(controller, Controller):
+        raise SimulationError(f"controller = {controller!r}: must be a flexslew controller "
+                              f"(controllers.Controller)")
+    # any other controller runs through its own protocol step (output, then update with the
+    # applied torque): its states are advanced by its update, the plant by DOP853
+    generic = not isinstance(controller, (PIDAntiWindup, VSOFC))
+    if generic and mode != "sampled":
+        raise SimulationError(f"mode = {mode!r}: a {type(controller).__name__} runs in "
+                              f"mode='sampled' only (its law is defined per sample)")
     steps = _steps(float(duration), float(dt))
     reference = ReferenceModel() if reference is None else reference
     actuator = actuator or Actuator()
@@ -112,7 +121,7 @@ def simulate_reference(plant: FlexibleSpacecraft, controller, *,
     pid = isinstance(controller, PIDAntiWindup)
     c = controller
     inv_tt = (1.0 / c.tracking_time if c.anti_windup else 0.0) if pid else 0.0
-    if not pid:
+    if not pid and not generic:
         k0 = c.delta_bar + c.eta
         ff = 1.0 if c.feedforward else 0.0
 
@@ -145,14 +154,16 @@ def simulate_reference(plant: FlexibleSpacecraft, controller, *,
         Aaug[nx:nx + nm, nx:nx + nm] = Am
         Aaug[nx:nx + nm, nx + im_th] -= kpm * Bm        # T_m = kp (r_s - theta_m) - kd theta_m'
         Aaug[nx:nx + nm, nx + im_rt] -= kdm * Bm
-        if not pid:
+        if not pid and not generic:
             Aaug[nx + nm, nx + nm] = -c.lam0
             if c.compensator:
                 Aaug[nx + nm + 1, nx + nm + 1] = -c.sigma
         x = np.zeros(nx)
         xm = np.zeros(nm)
         integ = w = gam = Tprev = 0.0
-        if not pid:
+        if generic:
+            xc = np.asarray(c.initial_state(), dtype=float)
+        elif not pid:
             w = c.w0
         lag_keep = math.exp(-dt / actuator.lag) if actuator.lag > 0 else 0.0
         for k in range(steps + 1):
@@ -160,7 +171,12 @@ def simulate_reference(plant: FlexibleSpacecraft, controller, *,
             thm, rtm = xm[im_th], xm[im_rt]
             Tm = kpm * (r_s[k] - thm) - kdm * rtm
             S = math.nan
-            if pid:
+            if generic:
+                sig = Signals(np.array([th, rt]), r_s[k], thm, rtm, Tm)
+                uc, rec = c.output(xc, sig, b_hat, dt)
+                S = rec[0] if len(rec) > 0 else math.nan
+                gam = rec[1] if len(rec) > 1 else 0.0
+            elif pid:
                 e = r_s[k] - th
                 uc = c.kp * e + integ - c.kd * rt
             else:
@@ -180,7 +196,9 @@ def simulate_reference(plant: FlexibleSpacecraft, controller, *,
             if k == steps:
                 break
             vw = vg = 0.0
-            if pid:
+            if generic:
+                xc = c.update(xc, sig, b_hat, uc, T, dt)
+            elif pid:
                 integ += dt * (c.ki * e + inv_tt * (T - uc))
             else:
                 vw = c.a * abs(S) + c.d_star
