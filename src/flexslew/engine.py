@@ -379,7 +379,11 @@ def simulate(plant: FlexibleSpacecraft, controller, *, reference: ReferenceModel
     Raises
     ------
     SimulationError
-        Bad ``dt``/``duration``; ``DivergenceError`` if the state becomes non-finite.
+        Bad ``dt``/``duration`` or another argument; ``DivergenceError`` if the state becomes
+        non-finite.
+    ControllerError
+        An ``LTIController`` whose discrete ``dt`` differs from ``dt``; a ``PythonController``
+        whose ``output``/``update`` raised or returned a bad value (the method and time named).
     """
     sample = Sample(uncertainty=uncertainty, actuator=actuator, disturbance=disturbance,
                     sensors=sensors, seed=seed)      # checks each part and the seed
