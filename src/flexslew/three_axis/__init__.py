@@ -1,5 +1,10 @@
 """Three-axis slews of a flexible spacecraft with a reaction-wheel cluster (docs/three_axis.md)."""
 
+from .controllers import PID3, VSOFC3
 from .plant import FlexibleSpacecraft3
+from .simulate import METRIC_KEYS3, Result3, simulate3
+from .slew import EigenAxisSlew
+from .wheels import BodyTorque, WheelCluster
 
-__all__ = ["FlexibleSpacecraft3"]
+__all__ = ["FlexibleSpacecraft3", "WheelCluster", "BodyTorque", "PID3", "VSOFC3",
+           "EigenAxisSlew", "simulate3", "Result3", "METRIC_KEYS3"]

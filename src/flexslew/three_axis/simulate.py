@@ -1,0 +1,298 @@
+"""The three-axis closed-loop engine: ``simulate3`` (one run) and its result ``Result3``."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._validate import _short, as_bool, as_int, as_vector
+from ..engine import steps_for
+from ..errors import DivergenceError, SimulationError
+from .controllers import PID3, VSOFC3
+from .plant import FlexibleSpacecraft3
+from .quaternion import angle as q_angle, qconj, qmul, to_matrix
+from .slew import EigenAxisSlew
+from .wheels import BodyTorque, WheelCluster
+
+__all__ = ["simulate3", "Result3", "linear_system", "propagators", "METRIC_KEYS3"]
+
+#: Most sub-steps per controller sample.
+MAX_SUBSTEPS = 1000
+
+METRIC_KEYS3 = ("settling_time_s", "final_pointing_error_rad", "peak_pointing_error_rad",
+                "residual_energy", "peak_energy", "peak_wheel_torque_Nm",
+                "peak_wheel_momentum_Nms", "saturation_fraction", "peak_body_torque_Nm")
+
+
+def linear_system(plant: FlexibleSpacecraft3, actuator) -> tuple:
+    """``(A, Bn, Jw)``: the linear part ``x' = A x + Bn c`` for ``x = [omega, eta, eta', h]``
+    and channels ``c = [body torque (3), wheel torque (n_w)]``, and ``J_w``.
+
+    From ``[[J_w, Delta^T], [Delta, I]] [omega'; eta''] = [tau; -2 Z Omega eta' - Omega^2 eta]``,
+    ``h' = u``.
+    """
+    N = plant.n_modes
+    nw = actuator.n_wheels
+    Jw = plant.J - (actuator.spin_axis_inertia if nw else 0.0)
+    n = 3 + 2 * N + nw
+    M = np.eye(3 + N)
+    M[:3, :3] = Jw
+    M[:3, 3:] = plant.participation.T
+    M[3:, :3] = plant.participation
+    Minv = np.linalg.inv(M)
+    iv = np.r_[0:3, 3 + N:3 + 2 * N]
+    w = plant.frequencies
+    z = plant.damping
+    A = np.zeros((n, n))
+    A[np.ix_(iv, np.r_[3:3 + N])] = Minv[:, 3:] @ np.diag(-(w ** 2))
+    A[np.ix_(iv, np.r_[3 + N:3 + 2 * N])] = Minv[:, 3:] @ np.diag(-2.0 * z * w)
+    A[np.r_[3:3 + N], np.r_[3 + N:3 + 2 * N]] = 1.0
+    Bn = np.zeros((n, 3 + nw))
+    Bn[iv, :3] = Minv[:, :3]
+    if nw:
+        Bn[3 + 2 * N:, 3:] = np.eye(nw)
+    return A, Bn, Jw
+
+
+def propagators(A, Bn, h: float) -> dict:
+    """Exact propagators of ``x' = A x + Bn c`` (c held) over ``h`` and ``h/2``."""
+    from scipy.linalg import expm
+    n, nc = Bn.shape
+    out = {}
+    for key, s in (("", h), ("2", 0.5 * h)):
+        aug = np.zeros((n + nc, n + nc))
+        aug[:n, :n] = A * s
+        aug[:n, n:] = Bn * s
+        X = expm(aug)
+        out["E" + key] = np.ascontiguousarray(X[:n, :n])
+        out["G" + key] = np.ascontiguousarray(X[:n, n:])
+    out["EB"] = np.ascontiguousarray(out["E"] @ Bn)
+    out["E2B"] = np.ascontiguousarray(out["E2"] @ Bn)
+    out["Bn"] = np.ascontiguousarray(Bn)
+    return out
+
+
+def _vec(name, v, n, default=0.0):
+    if v is None:
+        return np.full(n, default)
+    return as_vector(name, v, error=SimulationError, length=n)
+
+
+@dataclass
+class Result3:
+    """Sampled series of one three-axis run (time along axis 0)."""
+
+    t: np.ndarray
+    q: np.ndarray               # (steps+1, 4)
+    omega: np.ndarray           # (steps+1, 3) rad/s, body
+    eta: np.ndarray             # (steps+1, N)
+    eta_rate: np.ndarray        # (steps+1, N)
+    wheel_momentum: np.ndarray  # (steps+1, n_w) N m s (absolute spin momentum h)
+    wheel_speed: np.ndarray     # (steps+1, n_w) rad/s relative to the body
+    torque_command: np.ndarray  # (steps+1, 3) N m, the law's u_c
+    torque: np.ndarray          # (steps+1, 3) N m on the body from the actuator (no friction)
+    wheel_torque: np.ndarray    # (steps+1, n_w) N m motor torques
+    saturated: np.ndarray       # (steps+1,) bool: a limit acted at that sample
+    S: np.ndarray               # (steps+1, 3) VSOFC switching function (NaN for the PID)
+    q_ref: np.ndarray
+    command: np.ndarray         # r_s, the (shaped) angle along e
+    theta_ref: np.ndarray       # reference angle along e
+    plant: FlexibleSpacecraft3
+    actuator: object
+    controller: object
+    slew: object
+    dt: float
+    substeps: int
+    Jw: np.ndarray
+
+    # --- invariants ---------------------------------------------------------------------
+    def body_momentum(self) -> np.ndarray:
+        """``J_w omega + Delta^T eta' + G h`` in B."""
+        H = self.omega @ self.Jw.T + self.eta_rate @ self.plant.participation
+        if self.wheel_momentum.shape[1]:
+            H = H + self.wheel_momentum @ self.actuator.axes.T
+        return H
+
+    def inertial_momentum(self) -> np.ndarray:
+        """``R(q) H_B``, the angular momentum in N."""
+        return np.einsum("kij,kj->ki", to_matrix(self.q), self.body_momentum())
+
+    def total_energy(self) -> np.ndarray:
+        w, D = self.plant.frequencies, self.plant.participation
+        E = (0.5 * np.einsum("ki,ij,kj->k", self.omega, self.Jw, self.omega)
+             + np.einsum("ki,ki->k", self.omega, self.eta_rate @ D)
+             + 0.5 * np.sum(self.eta_rate ** 2, 1) + 0.5 * np.sum((self.eta * w) ** 2, 1))
+        if self.wheel_momentum.shape[1]:
+            E = E + 0.5 * np.sum(self.wheel_momentum ** 2 / self.actuator.spin_inertia, 1)
+        return E
+
+    def vibration_energy(self) -> np.ndarray:
+        """``E = eta'^T eta' + eta^T Omega^2 eta`` (the paper's)."""
+        return (np.sum(self.eta_rate ** 2, 1)
+                + np.sum((self.eta * self.plant.frequencies) ** 2, 1))
+
+    def pointing_error(self) -> np.ndarray:
+        """Eigen-axis pointing error: the angle between the attitude and the target, rad."""
+        return q_angle(qmul(qconj(self.slew.final), self.q))
+
+    def metrics(self, *, tolerance: float = 1e-3, residual_after: float = 30.0) -> dict:
+        """Metrics; settling is the first time after which the pointing error stays below
+        ``tolerance`` (rad, absolute; NaN if never)."""
+        err = self.pointing_error()
+        out_ = np.flatnonzero(err > tolerance)
+        if out_.size == 0:
+            settle = 0.0
+        elif out_[-1] == err.size - 1:
+            settle = math.nan
+        else:
+            settle = (out_[-1] + 1) * self.dt
+        E = self.vibration_energy()
+        i0 = int(math.ceil(residual_after / self.dt - 1e-9))
+        nw = self.wheel_torque.shape[1]
+        return {
+            "settling_time_s": settle,
+            "final_pointing_error_rad": float(err[-1]),
+            "peak_pointing_error_rad": float(err.max()),
+            "residual_energy": float(E[i0:].max()) if i0 < E.size else math.nan,
+            "peak_energy": float(E.max()),
+            "peak_wheel_torque_Nm": float(np.abs(self.wheel_torque).max()) if nw else math.nan,
+            "peak_wheel_momentum_Nms": (float(np.abs(self.wheel_momentum).max()) if nw
+                                        else math.nan),
+            "saturation_fraction": float(np.mean(self.saturated)),
+            "peak_body_torque_Nm": float(np.linalg.norm(self.torque, axis=1).max()),
+        }
+
+
+def simulate3(plant: FlexibleSpacecraft3, controller, slew: EigenAxisSlew | None = None, *,
+              actuator=None, duration: float = 60.0, dt: float = 1e-3, substeps: int = 1,
+              omega0=None, eta0=None, eta_rate0=None, wheel_momentum0=None, q0=None,
+              disturbance=None, renormalise: bool = True) -> Result3:
+    """Simulate a three-axis slew (or a free motion) of the flexible spacecraft.
+
+    Parameters
+    ----------
+    plant : FlexibleSpacecraft3
+    controller : PID3, VSOFC3 or None
+        None: no control torque (free motion; wheels hold their momentum, friction acts).
+    slew : EigenAxisSlew, optional
+        The manoeuvre; None holds the initial attitude ``q0``.
+    actuator : WheelCluster or BodyTorque, default BodyTorque()
+    duration, dt : float
+        Simulated time and controller sample period (zero-order hold), s.
+    substeps : int, default 1
+        Lawson-RK4 sub-steps per sample (see docs/three_axis.md for the accuracy study).
+    omega0, eta0, eta_rate0, wheel_momentum0 : array_like, optional
+        Initial body rate (rad/s), modal coordinates and rates, wheel momenta (N m s).
+    q0 : array_like (4,), optional
+        Initial attitude (default the slew's ``initial``, else identity).
+    disturbance : array_like (3,) or (steps + 1, 3), optional
+        External body torque, N m, held over each sample.
+    renormalise : bool, default True
+        Renormalise ``q`` after every sub-step.
+    """
+    from ._kernels3 import closed_loop3
+
+    if not isinstance(plant, FlexibleSpacecraft3):
+        raise SimulationError(f"plant = {_short(plant)}: must be a FlexibleSpacecraft3")
+    if controller is not None and not isinstance(controller, (PID3, VSOFC3)):
+        raise SimulationError(f"controller = {_short(controller)}: must be a PID3, VSOFC3 "
+                              f"or None")
+    actuator = BodyTorque() if actuator is None else actuator
+    if not isinstance(actuator, (BodyTorque, WheelCluster)):
+        raise SimulationError(f"actuator = {_short(actuator)}: must be a WheelCluster or "
+                              f"BodyTorque")
+    if slew is not None and not isinstance(slew, EigenAxisSlew):
+        raise SimulationError(f"slew = {_short(slew)}: must be an EigenAxisSlew or None")
+    steps = steps_for(duration, dt)
+    dt = float(dt)
+    m = as_int("substeps", substeps, error=SimulationError, lo=1, hi=MAX_SUBSTEPS,
+               hint="Lawson-RK4 sub-steps per controller sample")
+    renorm = as_bool("renormalise", renormalise, error=SimulationError)
+    N = plant.n_modes
+    nw = actuator.n_wheels
+    A, Bn, Jw = linear_system(plant, actuator)
+    Jeff = Jw - plant.participation.T @ plant.participation
+    if not np.linalg.eigvalsh(Jeff)[0] > 0:
+        raise SimulationError("actuator: the wheels' spin inertia G diag(J_s) G^T leaves "
+                              "J_w - Delta^T Delta not positive definite; J must include the "
+                              "wheels (their spin inertia is part of the spacecraft's J)")
+    P = propagators(A, Bn, dt / m)
+    if q0 is None:
+        q0 = slew.initial if slew is not None else np.array([1.0, 0.0, 0.0, 0.0])
+    q = as_vector("q0", q0, error=SimulationError, length=4).copy()
+    if not abs(np.linalg.norm(q) - 1.0) < 1e-6:
+        raise SimulationError(f"q0 = {q.tolist()}: must be a unit quaternion; normalise it")
+    q /= np.linalg.norm(q)
+    x = np.concatenate([_vec("omega0", omega0, 3), _vec("eta0", eta0, N),
+                        _vec("eta_rate0", eta_rate0, N), _vec("wheel_momentum0",
+                                                             wheel_momentum0, nw)])
+    code = 0 if controller is None else controller.code
+    if slew is not None:
+        ref = slew.trajectories(plant, code, steps, dt)
+    else:
+        ref = {"r_s": np.zeros(steps + 1), "theta_ref": np.zeros(steps + 1),
+               "q_ref": np.tile(q, (steps + 1, 1)), "omega_ref": np.zeros((steps + 1, 3)),
+               "torque_ref": np.zeros((steps + 1, 3))}
+    if controller is None:
+        cp = np.zeros(16)
+        err_mode, unit_sw = 0, False
+    else:
+        cp = controller.as_array()
+        err_mode = 0 if controller.error == "rotation_vector" else 1
+        unit_sw = getattr(controller, "switching", "axis") == "unit"
+    if disturbance is None:
+        dist = np.zeros((steps + 1, 3))
+    else:
+        d = np.asarray(disturbance, dtype=float)
+        if d.shape == (3,):
+            d = np.tile(d, (steps + 1, 1))
+        if d.shape != (steps + 1, 3) or not np.all(np.isfinite(d)):
+            raise SimulationError(f"disturbance: has shape {d.shape}, expected (3,) or "
+                                  f"({steps + 1}, 3) finite N m")
+        dist = np.ascontiguousarray(d)
+    wheels = isinstance(actuator, WheelCluster)
+    Gw = np.ascontiguousarray(actuator.axes) if wheels else np.zeros((3, 0))
+    z0 = np.zeros(0)
+    Js = actuator.spin_inertia if wheels else z0
+    visc = actuator.viscous if wheels else z0
+    coul = actuator.coulomb if wheels else z0
+    cspeed = actuator.coulomb_speed if wheels else 1.0
+    Gp = np.ascontiguousarray(actuator.pinv) if wheels else np.zeros((0, 3))
+    umax = actuator.torque_limit if wheels else z0
+    hmax = actuator.momentum_limit if wheels else z0
+    lim = actuator.limit if not wheels else np.full(3, np.inf)
+    alloc = 0 if actuator.allocation == "scale" else 1
+    n = x.size
+    out_q = np.empty((steps + 1, 4))
+    out_x = np.empty((steps + 1, n))
+    out_tc = np.empty((steps + 1, 3))
+    out_tb = np.empty((steps + 1, 3))
+    out_u = np.zeros((steps + 1, nw))
+    out_sat = np.zeros(steps + 1, dtype=np.int64)
+    out_S = np.empty((steps + 1, 3))
+    status = np.full(1, -1, dtype=np.int64)
+    Dt = np.ascontiguousarray(plant.participation.T)
+    closed_loop3(steps, dt, m, P["E"], P["E2"], P["EB"], P["E2B"], P["Bn"], P["G"], P["G2"],
+                 N, nw, np.ascontiguousarray(Jw), Dt, Gw, np.asarray(Js, float),
+                 np.asarray(visc, float), np.asarray(coul, float), float(cspeed), wheels, alloc,
+                 np.asarray(lim, float), Gp, np.asarray(umax, float), np.asarray(hmax, float),
+                 code, cp, np.ascontiguousarray(Jeff), np.ascontiguousarray(np.linalg.inv(Jeff)),
+                 err_mode, unit_sw, ref["q_ref"], ref["omega_ref"], ref["torque_ref"], dist,
+                 renorm, x, q, out_q, out_x, out_tc, out_tb, out_u, out_sat, out_S, status)
+    if status[0] >= 0:
+        k = int(status[0])
+        raise DivergenceError(f"the three-axis simulation diverged at t = {k * dt:.6g} s "
+                              f"(sample {k}): the state became non-finite; check the gains, dt, "
+                              f"substeps and the plant")
+    om = out_x[:, :3]
+    hw = out_x[:, 3 + 2 * N:]
+    speed = (hw / Js - om @ Gw) if wheels else np.zeros((steps + 1, 0))
+    return Result3(t=np.arange(steps + 1) * dt, q=out_q, omega=om, eta=out_x[:, 3:3 + N],
+                   eta_rate=out_x[:, 3 + N:3 + 2 * N], wheel_momentum=hw, wheel_speed=speed,
+                   torque_command=out_tc, torque=out_tb, wheel_torque=out_u,
+                   saturated=out_sat.astype(bool), S=out_S, q_ref=ref["q_ref"],
+                   command=ref["r_s"], theta_ref=ref["theta_ref"], plant=plant,
+                   actuator=actuator, controller=controller, slew=slew, dt=dt, substeps=m,
+                   Jw=Jw)
