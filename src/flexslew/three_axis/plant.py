@@ -286,14 +286,17 @@ class FlexibleSpacecraft3:
         """``J - Delta^T Delta``: the inertia a sudden torque sees (the single-axis 1/b_hat)."""
         return self._J - self._D.T @ self._D
 
-    def along(self, axis) -> FlexibleSpacecraft:
+    def along(self, axis, *, wheels=None) -> FlexibleSpacecraft:
         """The single-axis plant for rotations about the unit vector ``axis`` (in B).
 
-        ``J_e = e^T J e``, coupling ``Delta e``, same modes: the model the paper's reference
-        acts on along an eigen-axis.
+        ``J_e = e^T J e`` (``e^T J_w e`` with ``J_w = J - G diag(J_s) G^T`` when ``wheels`` is
+        given: the inertia the wheels' torque acts on), coupling ``Delta e``, same modes: the
+        model the paper's reference acts on along an eigen-axis.
         """
         e = _unit("axis", axis)
-        return FlexibleSpacecraft(float(e @ self._J @ e), self._D @ e, self._w, self._z,
+        J = self._J if wheels is None or wheels.n_wheels == 0 else (
+            self._J - wheels.spin_axis_inertia)
+        return FlexibleSpacecraft(float(e @ J @ e), self._D @ e, self._w, self._z,
                                   name=f"{self.name} along {np.round(e, 4).tolist()}")
 
     def __repr__(self):

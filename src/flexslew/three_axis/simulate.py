@@ -147,7 +147,7 @@ class Result3:
         elif out_[-1] == err.size - 1:
             settle = math.nan
         else:
-            settle = (out_[-1] + 1) * self.dt
+            settle = float((out_[-1] + 1) * self.dt)
         E = self.vibration_energy()
         i0 = int(math.ceil(residual_after / self.dt - 1e-9))
         nw = self.wheel_torque.shape[1]
@@ -230,7 +230,7 @@ def simulate3(plant: FlexibleSpacecraft3, controller, slew: EigenAxisSlew | None
                                                              wheel_momentum0, nw)])
     code = 0 if controller is None else controller.code
     if slew is not None:
-        ref = slew.trajectories(plant, code, steps, dt)
+        ref = slew.trajectories(plant, code, steps, dt, wheels=actuator)
     else:
         ref = {"r_s": np.zeros(steps + 1), "theta_ref": np.zeros(steps + 1),
                "q_ref": np.tile(q, (steps + 1, 1)), "omega_ref": np.zeros((steps + 1, 3)),

@@ -94,8 +94,9 @@ class EigenAxisSlew:
         """The target attitude ``q_0 (x) exp(Phi e / 2)``."""
         return qmul(self.initial, from_axis_angle(self.axis, self.angle))
 
-    def trajectories(self, plant, code: int, steps: int, dt: float) -> dict:
-        """Per-sample reference for a controller ``code`` (0 PID, 1 VSOFC)."""
+    def trajectories(self, plant, code: int, steps: int, dt: float, wheels=None) -> dict:
+        """Per-sample reference for a controller ``code`` (0 PID, 1 VSOFC); the reference
+        model runs on ``plant.along(axis, wheels=wheels)``."""
         rs = shaped_step(self.shaper, self.angle, steps, dt)
         if code == 0:
             th = rs
@@ -103,7 +104,7 @@ class EigenAxisSlew:
             Tm = np.zeros(steps + 1)
         else:
             ref = dataclasses.replace(self.reference, target=self.angle)
-            tr = ref.trajectory(plant.along(self.axis), rs, dt)
+            tr = ref.trajectory(plant.along(self.axis, wheels=wheels), rs, dt)
             th, rate, Tm = tr["theta_m"], tr["theta_m_rate"], tr["T_m"]
         e = self.axis
         qref = qmul(self.initial, from_axis_angle(e, th))
