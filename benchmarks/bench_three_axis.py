@@ -1,0 +1,268 @@
+"""flexslew's three-axis engine against Basilisk on the same slew (issue 15).
+
+Not a test: ``python benchmarks/bench_three_axis.py [--json] [--study]``. Basilisk (``bsk``, the
+``[bench]`` extra) is needed for the comparison; ``--study`` (the integrator study of
+docs/three_axis.md) needs only SciPy.
+
+The case: a rigid hub with two hinged rigid panels (Basilisk ``hingedRigidBodyStateEffector``;
+in flexslew their closed-form modal data, ``three_axis.panels.from_hinged_panels``), four
+reaction wheels in a pyramid (Basilisk ``reactionWheelStateEffector``, balanced wheels, no
+torque limit, no friction), a PD law on the rotation vector of the attitude error,
+``u_c = -kp phi - kd omega``, allocated ``u = -G^+ u_c`` and held over each control sample.
+The slew is a step of ``--angle`` deg about a skew axis. The panels are point-symmetric about
+the centre of mass with hinge axes tilted by 30 deg, so their symmetric mode couples to two body
+axes and carries no linear momentum; the antisymmetric mode carries momentum but no rotational
+coupling, and is not excited: the hub does not translate (to first order) and the rotational
+model is exact up to the terms of second order in the panel angles, which it drops.
+``--one-panel`` flies a single panel instead: its mode carries linear momentum, the hub
+translates in Basilisk, and the rotational model needs the translation eliminated (the default
+of ``from_hinged_panels``); the run reports the error with and without the elimination.
+
+Timing: Basilisk from ``InitializeSimulation`` to the end of the loop (the control law in Python
+between ``ExecuteSimulation`` calls, one per control sample, as a user would write it); flexslew's
+``simulate3`` call, warm (compiled kernels already in Numba's cache; best of ``--repeat``),
+Basilisk best of 3. Both fly the same number of control samples. Basilisk integrates with its default RK4 at ``--bsk-step``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+
+import numpy as np
+
+from flexslew import PIDAntiWindup
+from flexslew.three_axis import (PID3, EigenAxisSlew, FlexibleSpacecraft3, WheelCluster,
+                                 simulate3)
+from flexslew.three_axis.panels import HingedPanel, from_hinged_panels
+from flexslew.three_axis.quaternion import angle, qconj, qmul, rotation_vector
+
+J_HUB = np.array([[80.0, 1.5, -1.0], [1.5, 60.0, 0.8], [-1.0, 0.8, 70.0]])
+M_HUB = 200.0
+KP, KD = 1.0, 18.0
+JS = 0.05
+
+
+def panels(one: bool = False, beta_deg: float = 30.0):
+    b = math.radians(beta_deg)
+    m, d, R, k = 8.0, 1.0, 1.0, 24.0
+    I = np.diag([0.67, 2.67, 3.33])
+    c = 0.02 * k                          # same c/k on every panel: modal damping
+    s2 = np.array([math.sin(b), 0.0, math.cos(b)])
+    p1 = HingedPanel(m, I, d, k, c, r_H=[0.0, R, 0.0],
+                     dcm_HB=np.array([[0.0, -1.0, 0.0], s2, np.cross([0.0, -1.0, 0.0], s2)]))
+    p2 = HingedPanel(m, I, d, k, c, r_H=[0.0, -R, 0.0],
+                     dcm_HB=np.array([[0.0, 1.0, 0.0], s2, np.cross([0.0, 1.0, 0.0], s2)]))
+    return [p1] if one else [p1, p2]
+
+
+def wheels():
+    return WheelCluster.pyramid(spin_inertia=JS, torque_limit=1e6)
+
+
+def fly_flexslew(plant, axis, ang, duration, dt, substeps):
+    law = PID3(PIDAntiWindup(kp=KP, ki=0.0, kd=KD, anti_windup=False))
+    return simulate3(plant, law, EigenAxisSlew(axis, ang), actuator=wheels(),
+                     duration=duration, dt=dt, substeps=substeps)
+
+
+def mrp_to_quat(s):
+    s = np.asarray(s, float)
+    n2 = s @ s
+    return np.r_[(1.0 - n2) / (1.0 + n2), 2.0 * s / (1.0 + n2)]
+
+
+def fly_basilisk(pans, com, axis, ang, duration, dt, bsk_step):
+    """The same slew in Basilisk; returns (q at each control sample, wall time of the run)."""
+    from Basilisk.architecture import messaging
+    from Basilisk.simulation import (hingedRigidBodyStateEffector, reactionWheelStateEffector,
+                                     spacecraft)
+    from Basilisk.utilities import SimulationBaseClass, macros, simIncludeRW
+
+    sim = SimulationBaseClass.SimBaseClass()
+    proc = sim.CreateNewProcess("dyn")
+    proc.addTask(sim.CreateNewTask("dynTask", macros.sec2nano(bsk_step)))
+    sc = spacecraft.Spacecraft()
+    sc.ModelTag = "sc"
+    sc.hub.mHub = M_HUB
+    sc.hub.r_BcB_B = [[0.0], [0.0], [0.0]]
+    sc.hub.IHubPntBc_B = J_HUB.tolist()
+    sc.hub.sigma_BNInit = [[0.0], [0.0], [0.0]]
+    sc.hub.omega_BN_BInit = [[0.0], [0.0], [0.0]]
+    keep = []
+    for p in pans:
+        h = hingedRigidBodyStateEffector.HingedRigidBodyStateEffector()
+        h.mass = p.mass
+        h.IPntS_S = p.inertia.tolist()
+        h.d = p.d
+        h.k = p.k
+        h.c = p.c
+        h.r_HB_B = [[x] for x in p.r_H]
+        h.dcm_HB = p.dcm_HB.tolist()
+        h.thetaInit = 0.0
+        h.thetaDotInit = 0.0
+        sc.addStateEffector(h)
+        keep.append(h)
+    fac = simIncludeRW.rwFactory()
+    G = wheels().axes
+    for i in range(G.shape[1]):
+        fac.create("custom", G[:, i].tolist(), Js=JS, Omega=0.0, useMaxTorque=False,
+                   RWModel=messaging.BalancedWheels)
+    rwe = reactionWheelStateEffector.ReactionWheelStateEffector()
+    rwe.ModelTag = "rw"
+    fac.addToSpacecraft("rw", rwe, sc)
+    cmd = messaging.ArrayMotorTorqueMsgPayload()
+    cmd.motorTorque = [0.0] * G.shape[1]
+    cmdMsg = messaging.ArrayMotorTorqueMsg().write(cmd)
+    rwe.rwMotorCmdInMsg.subscribeTo(cmdMsg)
+    sim.AddModelToTask("dynTask", rwe, 2)      # reads the held command before the hub integrates
+    sim.AddModelToTask("dynTask", sc, 1)
+    stateReader = sc.scStateOutMsg
+    Gp = np.linalg.pinv(G)
+    e = np.asarray(axis, float) / np.linalg.norm(axis)
+    q_ref = np.r_[math.cos(ang / 2), math.sin(ang / 2) * e]
+    steps = int(round(duration / dt))
+    Q = np.empty((steps + 1, 4))
+    t0 = time.perf_counter()
+    sim.InitializeSimulation()
+    st = stateReader.read()
+    for k in range(steps + 1):
+        if k > 0:
+            sim.ConfigureStopTime(macros.sec2nano(k * dt))
+            sim.ExecuteSimulation()
+            st = stateReader.read()
+        q = mrp_to_quat(st.sigma_BN)
+        Q[k] = q
+        w = np.asarray(st.omega_BN_B, float)
+        phi = rotation_vector(qmul(qconj(q_ref), q))
+        uc = -KP * phi - KD * w
+        cmd.motorTorque = (-(Gp @ uc)).tolist()
+        cmdMsg.write(cmd, macros.sec2nano(k * dt))
+    wall = time.perf_counter() - t0
+    return Q, wall
+
+
+def compare(args):
+    pans = panels(one=args.one_panel)
+    axis = np.array([1.0, 1.0, 1.0])
+    ang = math.radians(args.angle)
+    plant, V, com = from_hinged_panels(J_HUB, M_HUB, pans, eliminate_translation=True)
+    plant_fixed, _, _ = from_hinged_panels(J_HUB, M_HUB, pans, eliminate_translation=False)
+    fly_flexslew(plant, axis, ang, args.duration, args.dt, args.substeps)   # warm the kernels
+    best = math.inf
+    for _ in range(args.repeat):
+        t0 = time.perf_counter()
+        r = fly_flexslew(plant, axis, ang, args.duration, args.dt, args.substeps)
+        best = min(best, time.perf_counter() - t0)
+    rf = fly_flexslew(plant_fixed, axis, ang, args.duration, args.dt, args.substeps)
+    wall_b = math.inf
+    for _ in range(3):
+        Qb, w_b = fly_basilisk(pans, com, axis, ang, args.duration, args.dt, args.bsk_step)
+        wall_b = min(wall_b, w_b)
+    err = float(angle(qmul(qconj(Qb), r.q)).max())
+    err_fixed = float(angle(qmul(qconj(Qb), rf.q)).max())
+    theta = r.eta @ V.T                                   # hinge angles, rad
+    out = {
+        "case": "one panel" if args.one_panel else "two point-symmetric panels",
+        "slew_deg": args.angle, "duration_s": args.duration, "dt_s": args.dt,
+        "substeps": args.substeps, "basilisk_step_s": args.bsk_step,
+        "flexslew_s": best, "basilisk_s": wall_b, "speedup_vs_basilisk": wall_b / best,
+        "max_attitude_error_rad": err,
+        "max_attitude_error_hub_fixed_model_rad": err_fixed,
+        "max_hinge_angle_rad": float(np.abs(theta).max()),
+        "frequencies_rad_s": plant.frequencies.tolist(),
+    }
+    return out
+
+
+def _rhs(plant, wh, tau):
+    """The equations of THREE_AXIS.md written directly, for DOP853 (no friction here)."""
+    N = plant.n_modes
+    Dm, w, z = plant.participation, plant.frequencies, plant.damping
+    G, Js = wh.axes, wh.spin_inertia
+    Jw = plant.J - (G * Js) @ G.T
+    M = np.block([[Jw, Dm.T], [Dm, np.eye(N)]])
+
+    def f(t, y):
+        q, om, eta, etad, h = y[:4], y[4:7], y[7:7 + N], y[7 + N:7 + 2 * N], y[7 + 2 * N:]
+        H = Jw @ om + Dm.T @ etad + G @ h
+        acc = np.linalg.solve(M, np.concatenate([-np.cross(om, H) + tau,
+                                                 -2 * z * w * etad - w ** 2 * eta]))
+        return np.concatenate([0.5 * qmul(q, np.r_[0.0, om]), acc[:3], etad, acc[3:],
+                               np.zeros(G.shape[1])])
+    return f
+
+
+def study(args):
+    """Error of Lawson-RK4 against DOP853 (rtol = atol = 1e-12) vs the sub-step, and cost."""
+    from scipy.integrate import solve_ivp
+    J = np.array([[60.0, 2.0, -1.5], [2.0, 45.0, 1.0], [-1.5, 1.0, 38.0]])
+    D = np.array([[2.0, 0.5, 1.2], [0.4, 1.5, -0.3], [0.2, -0.1, 0.6], [0.1, 0.05, 0.3],
+                  [0.05, 0.1, -0.08]])
+    p = FlexibleSpacecraft3(J, D, [1.2, 3.5, 11.0, 47.0, 153.0], 0.005)
+    wh = WheelCluster.pyramid(spin_inertia=0.05)
+    ic = dict(omega0=[0.05, -0.08, 0.12], eta0=[0.05, -0.03, 0.01, 0.002, 0.001],
+              eta_rate0=[0.02, 0.05, -0.1, 0.03, -0.02], wheel_momentum0=[0.5, -0.3, 0.2, 0.1])
+    T, seg = 20.0, 1.0
+    levels = np.random.default_rng(1).uniform(-0.5, 0.5, (int(T / seg), 3))
+    y = np.concatenate([[1.0, 0, 0, 0], ic["omega0"], ic["eta0"], ic["eta_rate0"],
+                        ic["wheel_momentum0"]])
+    Y = [y]
+    t0 = time.perf_counter()
+    for lv in levels:
+        s = solve_ivp(_rhs(p, wh, lv), (0.0, seg), Y[-1], method="DOP853", rtol=1e-12,
+                      atol=1e-12, t_eval=np.linspace(0.0, seg, 11)[1:])
+        Y.extend(s.y.T)
+    dop_s = time.perf_counter() - t0
+    Y = np.array(Y)
+    rows = []
+    dt = 0.02
+    for m in (1, 2, 4, 8, 16):
+        dist = np.vstack([np.repeat(levels, int(round(seg / dt)), axis=0), levels[-1:]])
+        simulate3(p, None, actuator=wh, duration=T, dt=dt, substeps=m, disturbance=dist, **ic)
+        best = math.inf
+        for _ in range(5):
+            t1 = time.perf_counter()
+            r = simulate3(p, None, actuator=wh, duration=T, dt=dt, substeps=m,
+                          disturbance=dist, **ic)
+            best = min(best, time.perf_counter() - t1)
+        k = np.rint(np.arange(0, T + 1e-9, 0.1) / dt).astype(int)
+        rows.append({"substeps": m, "h_s": dt / m,
+                     "attitude_err_rad": float(angle(qmul(qconj(Y[:, :4]), r.q[k])).max()),
+                     "omega_err_rad_s": float(np.abs(Y[:, 4:7] - r.omega[k]).max()),
+                     "eta_err": float(np.abs(Y[:, 7:12] - r.eta[k]).max()),
+                     "wall_s": best})
+    return {"case": "tumble, 5 modes up to 153 rad/s, 4 spinning wheels, held random torques "
+                    "(+-0.5 N m, 1 s), 20 s at dt = 0.02 s",
+            "dop853_s": dop_s, "rows": rows}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--study", action="store_true", help="the integrator study instead")
+    ap.add_argument("--one-panel", action="store_true", help="one panel (hub translates)")
+    ap.add_argument("--angle", type=float, default=30.0, help="slew angle, deg")
+    ap.add_argument("--duration", type=float, default=120.0, help="s")
+    ap.add_argument("--dt", type=float, default=0.1, help="control sample period, s")
+    ap.add_argument("--substeps", type=int, default=4, help="flexslew sub-steps per sample")
+    ap.add_argument("--bsk-step", type=float, default=0.01, help="Basilisk RK4 step, s")
+    ap.add_argument("--repeat", type=int, default=20, help="flexslew timing: best of N")
+    args = ap.parse_args(argv)
+    out = study(args) if args.study else compare(args)
+    if args.json:
+        print(json.dumps(out, indent=1))
+    else:
+        for k, v in out.items():
+            if k == "rows":
+                for row in v:
+                    print("  ", "  ".join(f"{a}={b:.3g}" for a, b in row.items()))
+            else:
+                print(f"{k}: {v}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
