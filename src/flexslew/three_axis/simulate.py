@@ -56,20 +56,57 @@ def linear_system(plant: FlexibleSpacecraft3, actuator) -> tuple:
     return A, Bn, Jw
 
 
+#: Pade(13) coefficients of exp (Higham 2005, "The scaling and squaring method revisited").
+_B13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
+        129060195264000.0, 10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0,
+        40840800.0, 960960.0, 16380.0, 182.0, 1.0)
+_THETA13 = 5.371920351148152
+
+
+def expm_pade13(A) -> np.ndarray:
+    """``exp(A)`` by scaling and squaring with the [13/13] Pade approximant (Higham 2005).
+
+    Used instead of ``scipy.linalg.expm`` for speed only: on the 2-core machine of this project,
+    under load, SciPy's expm of a 28 x 28 matrix took 13 ms (its bundled, threaded BLAS), this
+    one 0.06 ms, with the same result to 1e-15 relative (``tests/test_three_axis_engine.py``
+    compares them).
+    """
+    A = np.asarray(A, dtype=float)
+    n = A.shape[0]
+    nrm = float(np.abs(A).sum(axis=0).max(initial=0.0))
+    s = max(0, int(math.ceil(math.log2(nrm / _THETA13)))) if nrm > 0 else 0
+    A = A / 2.0 ** s
+    b = _B13
+    eye = np.eye(n)
+    A2 = A @ A
+    A4 = A2 @ A2
+    A6 = A4 @ A2
+    U = A @ (A6 @ (b[13] * A6 + b[11] * A4 + b[9] * A2) + b[7] * A6 + b[5] * A4 + b[3] * A2
+             + b[1] * eye)
+    V = A6 @ (b[12] * A6 + b[10] * A4 + b[8] * A2) + b[6] * A6 + b[4] * A4 + b[2] * A2 \
+        + b[0] * eye
+    R = np.linalg.solve(V - U, V + U)
+    for _ in range(s):
+        R = R @ R
+    return R
+
+
 def propagators(A, Bn, h: float) -> dict:
-    """Exact propagators of ``x' = A x + Bn c`` (c held) over ``h`` and ``h/2``."""
-    from scipy.linalg import expm
+    """Exact propagators of ``x' = A x + Bn c`` (c held) over ``h/2`` and ``h``.
+
+    ``[E2, G2] = exp([[A, Bn], [0, 0]] h/2)``; then ``E = E2 E2`` and ``G = G2 + E2 G2``
+    (the semigroup property, exact).
+    """
     n, nc = Bn.shape
-    out = {}
-    for key, s in (("", h), ("2", 0.5 * h)):
-        aug = np.zeros((n + nc, n + nc))
-        aug[:n, :n] = A * s
-        aug[:n, n:] = Bn * s
-        X = expm(aug)
-        out["E" + key] = np.ascontiguousarray(X[:n, :n])
-        out["G" + key] = np.ascontiguousarray(X[:n, n:])
+    aug = np.zeros((n + nc, n + nc))
+    aug[:n, :n] = A * (0.5 * h)
+    aug[:n, n:] = Bn * (0.5 * h)
+    X = expm_pade13(aug)
+    E2, G2 = X[:n, :n], X[:n, n:]
+    out = {"E2": np.ascontiguousarray(E2), "G2": np.ascontiguousarray(G2),
+           "E": np.ascontiguousarray(E2 @ E2), "G": np.ascontiguousarray(G2 + E2 @ G2)}
     out["EB"] = np.ascontiguousarray(out["E"] @ Bn)
-    out["E2B"] = np.ascontiguousarray(out["E2"] @ Bn)
+    out["E2B"] = np.ascontiguousarray(E2 @ Bn)
     out["Bn"] = np.ascontiguousarray(Bn)
     return out
 
