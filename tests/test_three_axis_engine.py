@@ -178,13 +178,13 @@ def test_wheel_spin_inertia_beyond_J_is_refused():
                   dt=0.1)
 
 
-@pytest.mark.parametrize("scale", [1e-3, 0.3, 4.0, 60.0])
+@pytest.mark.parametrize("scale", [1e-4, 2e-3, 0.02, 0.1, 0.3, 4.0, 60.0])
 def test_pade13_expm_equals_scipy(scale):
     # truth: scipy.linalg.expm (the engine uses its own Pade-13 for speed only)
     from scipy.linalg import expm
 
-    from flexslew.three_axis.simulate import expm_pade13
+    from flexslew.three_axis.simulate import expm_pade
     A = np.random.default_rng(3).normal(size=(20, 20)) * scale
     E0 = expm(A)
-    assert np.abs(expm_pade13(A) - E0).max() <= 1e-13 * np.abs(E0).max()
-    np.testing.assert_allclose(expm_pade13(np.zeros((4, 4))), np.eye(4), rtol=0, atol=1e-15)
+    assert np.abs(expm_pade(A) - E0).max() <= 1e-13 * np.abs(E0).max()
+    np.testing.assert_allclose(expm_pade(np.zeros((4, 4))), np.eye(4), rtol=0, atol=1e-15)

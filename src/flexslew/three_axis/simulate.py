@@ -56,35 +56,55 @@ def linear_system(plant: FlexibleSpacecraft3, actuator) -> tuple:
     return A, Bn, Jw
 
 
-#: Pade(13) coefficients of exp (Higham 2005, "The scaling and squaring method revisited").
-_B13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
-        129060195264000.0, 10559470521600.0, 670442572800.0, 33522128640.0, 1323241920.0,
-        40840800.0, 960960.0, 16380.0, 182.0, 1.0)
-_THETA13 = 5.371920351148152
+#: Degrees and 1-norm bounds of the diagonal Pade approximants of exp (Higham 2005, Table 2.3).
+_PADE = ((3, 1.495585217958292e-2), (5, 2.539398330063230e-1), (7, 9.504178996162932e-1),
+         (9, 2.097847961257068e0), (13, 5.371920351148152e0))
 
 
-def expm_pade13(A) -> np.ndarray:
-    """``exp(A)`` by scaling and squaring with the [13/13] Pade approximant (Higham 2005).
+def _pade_coefficients(m: int) -> list:
+    f = math.factorial
+    return [f(2 * m - j) * f(m) / (f(2 * m) * f(j) * f(m - j)) for j in range(m + 1)]
+
+
+def expm_pade(A) -> np.ndarray:
+    """``exp(A)`` by scaling and squaring with diagonal Pade approximants (Higham 2005): the
+    lowest degree m in (3, 5, 7, 9, 13) whose bound holds, else degree 13 after scaling.
 
     Used instead of ``scipy.linalg.expm`` for speed only: on the 2-core machine of this project,
     under load, SciPy's expm of a 28 x 28 matrix took 13 ms (its bundled, threaded BLAS), this
-    one 0.06 ms, with the same result to 1e-15 relative (``tests/test_three_axis_engine.py``
-    compares them).
+    one about 0.06 ms; ``tests/test_three_axis_engine.py`` compares the two.
     """
     A = np.asarray(A, dtype=float)
     n = A.shape[0]
     nrm = float(np.abs(A).sum(axis=0).max(initial=0.0))
-    s = max(0, int(math.ceil(math.log2(nrm / _THETA13)))) if nrm > 0 else 0
-    A = A / 2.0 ** s
-    b = _B13
+    s = 0
+    for m, theta in _PADE:
+        if nrm <= theta:
+            break
+    else:
+        m = 13
+        s = max(0, int(math.ceil(math.log2(nrm / _PADE[-1][1]))))
+        A = A / 2.0 ** s
+    b = _pade_coefficients(m)
     eye = np.eye(n)
     A2 = A @ A
-    A4 = A2 @ A2
-    A6 = A4 @ A2
-    U = A @ (A6 @ (b[13] * A6 + b[11] * A4 + b[9] * A2) + b[7] * A6 + b[5] * A4 + b[3] * A2
-             + b[1] * eye)
-    V = A6 @ (b[12] * A6 + b[10] * A4 + b[8] * A2) + b[6] * A6 + b[4] * A4 + b[2] * A2 \
-        + b[0] * eye
+    if m == 13:
+        A4 = A2 @ A2
+        A6 = A4 @ A2
+        U = A @ (A6 @ (b[13] * A6 + b[11] * A4 + b[9] * A2) + b[7] * A6 + b[5] * A4
+                 + b[3] * A2 + b[1] * eye)
+        V = (A6 @ (b[12] * A6 + b[10] * A4 + b[8] * A2) + b[6] * A6 + b[4] * A4 + b[2] * A2
+             + b[0] * eye)
+    else:
+        P = eye
+        Uacc = b[1] * eye
+        Vacc = b[0] * eye
+        for k in range(1, m // 2 + 1):
+            P = P @ A2
+            Uacc = Uacc + b[2 * k + 1] * P
+            Vacc = Vacc + b[2 * k] * P
+        U = A @ Uacc
+        V = Vacc
     R = np.linalg.solve(V - U, V + U)
     for _ in range(s):
         R = R @ R
@@ -101,7 +121,7 @@ def propagators(A, Bn, h: float) -> dict:
     aug = np.zeros((n + nc, n + nc))
     aug[:n, :n] = A * (0.5 * h)
     aug[:n, n:] = Bn * (0.5 * h)
-    X = expm_pade13(aug)
+    X = expm_pade(aug)
     E2, G2 = X[:n, :n], X[:n, n:]
     out = {"E2": np.ascontiguousarray(E2), "G2": np.ascontiguousarray(G2),
            "E": np.ascontiguousarray(E2 @ E2), "G": np.ascontiguousarray(G2 + E2 @ G2)}
