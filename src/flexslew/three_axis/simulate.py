@@ -131,6 +131,12 @@ def propagators(A, Bn, h: float) -> dict:
     return out
 
 
+def _w(a) -> np.ndarray:
+    """A writable, C-contiguous float copy: the kernels are compiled for one array type only
+    (a read-only array would make Numba compile a second specialisation)."""
+    return np.array(a, dtype=float, order="C", copy=True)
+
+
 def _vec(name, v, n, default=0.0):
     if v is None:
         return np.full(n, default)
@@ -331,13 +337,12 @@ def simulate3(plant: FlexibleSpacecraft3, controller, slew: EigenAxisSlew | None
     out_S = np.empty((steps + 1, 3))
     status = np.full(1, -1, dtype=np.int64)
     Dt = np.ascontiguousarray(plant.participation.T)
-    closed_loop3(steps, dt, m, P["E"], P["E2"], P["EB"], P["E2B"], P["Bn"], P["G"], P["G2"],
-                 N, nw, np.ascontiguousarray(Jw), Dt, Gw, np.asarray(Js, float),
-                 np.asarray(visc, float), np.asarray(coul, float), float(cspeed), wheels, alloc,
-                 np.asarray(lim, float), Gp, np.asarray(umax, float), np.asarray(hmax, float),
-                 code, cp, np.ascontiguousarray(Jeff), np.ascontiguousarray(np.linalg.inv(Jeff)),
-                 err_mode, unit_sw, ref["q_ref"], ref["omega_ref"], ref["torque_ref"], dist,
-                 renorm, x, q, out_q, out_x, out_tc, out_tb, out_u, out_sat, out_S, status)
+    closed_loop3(steps, dt, m, *(_w(P[k]) for k in ("E", "E2", "EB", "E2B", "Bn", "G", "G2")),
+                 N, nw, _w(Jw), _w(Dt), _w(Gw), _w(Js), _w(visc), _w(coul), float(cspeed),
+                 bool(wheels), alloc, _w(lim), _w(Gp), _w(umax), _w(hmax),
+                 int(code), _w(cp), _w(Jeff), _w(np.linalg.inv(Jeff)), int(err_mode),
+                 bool(unit_sw), _w(ref["q_ref"]), _w(ref["omega_ref"]), _w(ref["torque_ref"]),
+                 _w(dist), bool(renorm), x, q, out_q, out_x, out_tc, out_tb, out_u, out_sat, out_S, status)
     if status[0] >= 0:
         k = int(status[0])
         raise DivergenceError(f"the three-axis simulation diverged at t = {k * dt:.6g} s "

@@ -172,10 +172,10 @@ class WheelCluster:
         """Wheel torques for a commanded body torque (Python mirror of the compiled law)."""
         from ._kernels3 import allocate_wheels
         u = np.empty(self.n_wheels)
-        hh = np.zeros(self.n_wheels) if h is None else np.asarray(h, float)
-        allocate_wheels(np.asarray(tau_c, float), self.pinv, self.torque_limit,
-                        self.momentum_limit, hh, float(dt),
-                        0 if self.allocation == "scale" else 1, u)
+        w = lambda a: np.array(a, dtype=float, order="C", copy=True)  # noqa: E731 (writable)
+        hh = np.zeros(self.n_wheels) if h is None else w(h)
+        allocate_wheels(w(tau_c), w(self.pinv), w(self.torque_limit), w(self.momentum_limit),
+                        hh, float(dt), 0 if self.allocation == "scale" else 1, u)
         return u
 
 
