@@ -120,3 +120,25 @@ def test_controller_option_errors():
         VSOFC3(switching="box")
     with pytest.raises(ControllerError, match="must be a flexslew.VSOFC"):
         VSOFC3(PIDAntiWindup())
+
+
+def test_batch_rows_equal_single_runs():
+    # truth: simulate3 itself; the batch runs the same kernel with the same inputs on threads
+    from flexslew.three_axis import simulate3_batch
+    J = np.array([[42.0, 0.8, -0.5], [0.8, 28.0, 0.3], [-0.5, 0.3, 36.0]])
+    D = np.array([[0, 0, 2.83], [1.9, 0, 0]])
+    plants = [FlexibleSpacecraft3(J * s, D, [3.161 * s, 2.4], 0.004) for s in (0.9, 1.0, 1.1)]
+    wh = WheelCluster.pyramid(spin_inertia=0.05, torque_limit=0.3)
+    ctrl = VSOFC3(VSOFC(switching="tanh", compensator=True))
+    slew = EigenAxisSlew.degrees([1.0, 1.0, 1.0], 30.0)
+    out = simulate3_batch(plants, ctrl, slew, actuator=wh, duration=10.0, dt=5e-3, workers=2,
+                          tolerance=0.01, residual_after=5.0)
+    assert out["errors"] == [None, None, None]
+    for i, p in enumerate(plants):
+        m = simulate3(p, ctrl, slew, actuator=wh, duration=10.0, dt=5e-3).metrics(
+            tolerance=0.01, residual_after=5.0)
+        for k, v in m.items():
+            assert (out["metrics"][k][i] == v) or (math.isnan(v) and
+                                                   math.isnan(out["metrics"][k][i])), k
+    bad = simulate3_batch(plants[:1], ctrl, slew, actuator=wh, duration=10.0, dt=3e-3)
+    assert math.isnan(bad["metrics"]["peak_energy"][0]) and "multiple of dt" in bad["errors"][0]

@@ -16,7 +16,7 @@ from .quaternion import angle as q_angle, qconj, qmul, to_matrix
 from .slew import EigenAxisSlew
 from .wheels import BodyTorque, WheelCluster
 
-__all__ = ["simulate3", "Result3", "linear_system", "propagators", "METRIC_KEYS3"]
+__all__ = ["simulate3", "simulate3_batch", "Result3", "linear_system", "propagators", "METRIC_KEYS3"]
 
 #: Most sub-steps per controller sample.
 MAX_SUBSTEPS = 1000
@@ -358,3 +358,47 @@ def simulate3(plant: FlexibleSpacecraft3, controller, slew: EigenAxisSlew | None
                    command=ref["r_s"], theta_ref=ref["theta_ref"], plant=plant,
                    actuator=actuator, controller=controller, slew=slew, dt=dt, substeps=m,
                    Jw=Jw)
+
+
+def simulate3_batch(plants, controller, slew, *, actuators=None, workers: int | None = None,
+                    tolerance: float = 1e-3, residual_after: float = 30.0, **options) -> dict:
+    """Many runs (one per plant, and actuator if given) on a thread pool; metrics only.
+
+    Each run is exactly :func:`simulate3` with the same arguments (the compiled loop releases
+    the GIL, so the threads use the cores): a row equals its single run bit for bit. Returns
+    ``{"metrics": {key: array}, "errors": [None or message]}``; a run that fails (divergence,
+    invalid input) gets NaN metrics and its message.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    from ..errors import FlexslewError
+    plants = list(plants)
+    if not plants:
+        raise SimulationError("plants: empty; pass at least one FlexibleSpacecraft3")
+    if actuators is None:
+        actuators = [options.pop("actuator", None)] * len(plants)
+    else:
+        actuators = list(actuators)
+        if len(actuators) != len(plants):
+            raise SimulationError(f"actuators: has {len(actuators)} entries, plants has "
+                                  f"{len(plants)}; give one actuator per plant or none")
+    workers = as_int("workers", 2 if workers is None else workers, error=SimulationError,
+                     lo=1, hi=256)
+
+    def one(i):
+        try:
+            r = simulate3(plants[i], controller, slew, actuator=actuators[i], **options)
+            return r.metrics(tolerance=tolerance, residual_after=residual_after), None
+        except FlexslewError as exc:
+            return None, str(exc)
+
+    with ThreadPoolExecutor(max_workers=workers) as ex:
+        res = list(ex.map(one, range(len(plants))))
+    metrics = {k: np.full(len(plants), np.nan) for k in METRIC_KEYS3}
+    errors = []
+    for i, (m, err) in enumerate(res):
+        errors.append(err)
+        if m is not None:
+            for k in METRIC_KEYS3:
+                metrics[k][i] = m[k]
+    return {"metrics": metrics, "errors": errors}
