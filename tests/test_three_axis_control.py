@@ -122,6 +122,35 @@ def test_controller_option_errors():
         VSOFC3(PIDAntiWindup())
 
 
+@pytest.mark.parametrize("kw, words", [
+    (dict(angle=0.0), ["angle = 0"]),
+    (dict(angle=4.0), ["angle = 4.0", "[-pi, pi]", "-2.28319"]),
+    (dict(axis=[0.0, 0.0, 0.0]), ["axis", "non-zero"]),
+    (dict(initial=[1.0, 0.5, 0.0, 0.0]), ["initial", "unit quaternion"]),
+    (dict(reference=3), ["reference = 3", "ReferenceModel"]),
+])
+def test_slew_errors(kw, words):
+    from flexslew import SimulationError
+    args = dict(axis=[1.0, 0.0, 0.0], angle=1.0)
+    args.update(kw)
+    with pytest.raises(SimulationError) as ei:
+        EigenAxisSlew(**args)
+    for w in words:
+        assert w in str(ei.value)
+
+
+def test_docs_example_runs_and_settles():
+    # the example at the top of docs/three_axis.md, executed as written
+    import pathlib
+    text = (pathlib.Path(__file__).parents[1] / "docs" / "three_axis.md").read_text()
+    code = text.split("```python")[1].split("```")[0]
+    ns = {}
+    exec(compile(code, "docs/three_axis.md", "exec"), ns)
+    m = ns["r"].metrics(tolerance=1e-3)
+    assert m["final_pointing_error_rad"] < 1e-3
+    assert 0.0 < m["saturation_fraction"] < 1.0
+
+
 def test_batch_rows_equal_single_runs():
     # truth: simulate3 itself; the batch runs the same kernel with the same inputs on threads
     from flexslew.three_axis import simulate3_batch

@@ -72,6 +72,11 @@ class EigenAxisSlew:
         a = as_float("angle", self.angle, error=SimulationError, hint="the slew angle in rad")
         if a == 0.0:
             raise SimulationError("angle = 0: a slew needs a non-zero angle (rad)")
+        if abs(a) > math.pi:
+            raise SimulationError(f"angle = {a}: must be within [-pi, pi] rad (the attitude "
+                                  f"error takes the shortest way); slew by "
+                                  f"{math.remainder(a, 2 * math.pi):.6g} rad instead, or in "
+                                  f"two steps")
         object.__setattr__(self, "angle", a)
         q0 = as_vector("initial", self.initial, error=SimulationError, length=4,
                        hint="a quaternion, scalar first")
