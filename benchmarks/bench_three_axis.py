@@ -21,7 +21,8 @@ of ``from_hinged_panels``); the run reports the error with and without the elimi
 Timing: Basilisk from ``InitializeSimulation`` to the end of the loop (the control law in Python
 between ``ExecuteSimulation`` calls, one per control sample, as a user would write it); flexslew's
 ``simulate3`` call, warm (compiled kernels already in Numba's cache; best of ``--repeat``),
-Basilisk best of 3. Both fly the same number of control samples. Basilisk integrates with its default RK4 at ``--bsk-step``.
+Basilisk best of 3. Both fly the same number of control samples. Basilisk integrates with its
+default RK4 at ``--bsk-step``.
 """
 
 from __future__ import annotations

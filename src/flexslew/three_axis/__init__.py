@@ -8,5 +8,5 @@ from .slew import EigenAxisSlew
 from .wheels import BodyTorque, WheelCluster
 
 __all__ = ["FlexibleSpacecraft3", "WheelCluster", "BodyTorque", "PID3", "VSOFC3",
-           "EigenAxisSlew", "simulate3", "simulate3_batch", "Result3", "METRIC_KEYS3", "HingedPanel",
-           "from_hinged_panels"]
+           "EigenAxisSlew", "simulate3", "simulate3_batch", "Result3", "METRIC_KEYS3",
+           "HingedPanel", "from_hinged_panels"]

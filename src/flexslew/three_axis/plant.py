@@ -10,13 +10,12 @@ from __future__ import annotations
 
 import csv
 import io
-import math
 import tomllib
 from pathlib import Path
 
 import numpy as np
 
-from .._validate import _short, as_float, as_vector
+from .._validate import _short, as_vector
 from ..errors import ModelError
 from ..model import FlexibleSpacecraft
 

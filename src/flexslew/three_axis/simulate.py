@@ -16,7 +16,8 @@ from .quaternion import angle as q_angle, qconj, qmul, to_matrix
 from .slew import EigenAxisSlew
 from .wheels import BodyTorque, WheelCluster
 
-__all__ = ["simulate3", "simulate3_batch", "Result3", "linear_system", "propagators", "METRIC_KEYS3"]
+__all__ = ["simulate3", "simulate3_batch", "Result3", "linear_system", "propagators",
+           "expm_pade", "METRIC_KEYS3"]
 
 #: Most sub-steps per controller sample.
 MAX_SUBSTEPS = 1000
@@ -342,7 +343,8 @@ def simulate3(plant: FlexibleSpacecraft3, controller, slew: EigenAxisSlew | None
                  bool(wheels), alloc, _w(lim), _w(Gp), _w(umax), _w(hmax),
                  int(code), _w(cp), _w(Jeff), _w(np.linalg.inv(Jeff)), int(err_mode),
                  bool(unit_sw), _w(ref["q_ref"]), _w(ref["omega_ref"]), _w(ref["torque_ref"]),
-                 _w(dist), bool(renorm), x, q, out_q, out_x, out_tc, out_tb, out_u, out_sat, out_S, status)
+                 _w(dist), bool(renorm), x, q, out_q, out_x, out_tc, out_tb, out_u, out_sat,
+                 out_S, status)
     if status[0] >= 0:
         k = int(status[0])
         raise DivergenceError(f"the three-axis simulation diverged at t = {k * dt:.6g} s "

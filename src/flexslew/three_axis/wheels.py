@@ -14,11 +14,11 @@ Wheels: unit spin axes as the columns of ``G`` (3 x n_w), spin inertia ``J_s``, 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import _short, as_float, as_vector
+from .._validate import _short, as_float
 from ..errors import SimulationError
 
 __all__ = ["WheelCluster", "BodyTorque", "ALLOCATIONS"]
