@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from .metrics import compute_metrics
+from .metrics import METRIC_KEYS, compute_metrics, evaluate
 
 
 @dataclass(frozen=True, eq=False)
@@ -19,6 +19,10 @@ class SimResult:
     function; NaN for PID), ``gamma`` (compensator state), ``energy`` (``E = q'^T q' + q^T K_qq q``
     over all modes of the true plant), the reference (``theta_ref``, ``theta_ref_rate``,
     ``torque_ref``), the (shaped) ``command`` and the ``disturbance`` torque.
+
+    ``manoeuvre``: the :class:`flexslew.command.Command` the run executed, if the engine gives
+    it; None means a step to ``reference.target`` shaped by ``shaper`` (today's runs). The
+    metrics take the manoeuvre's end time and hold angle from it.
     """
 
     t: np.ndarray
@@ -49,14 +53,47 @@ class SimResult:
     duration: float
     seed: int
     residual_after: float = 30.0
+    manoeuvre: Any = None
 
     SERIES = ("t", "theta", "theta_rate", "torque_command", "torque", "S", "gamma", "energy",
               "theta_ref", "theta_ref_rate", "torque_ref", "command", "disturbance")
 
-    def metrics(self) -> dict:
-        """The run's metrics (keys: ``flexslew.metrics.METRIC_KEYS``)."""
-        return compute_metrics(self.theta, self.torque, self.energy, self.dt,
-                               self.reference.target, self.actuator.limits, self.residual_after)
+    def metrics(self, *keys, command=None, **params) -> dict:
+        """The run's metrics: ``keys`` (registered keys, ``flexslew.metrics.METRICS``) with their
+        parameters (``tolerance_deg=0.01``, ``window_start_s=...``, ``residual_after_s=...``).
+
+        No keys: today's ten (``METRIC_KEYS``), with their values (``residual_after_s``, if
+        given, moves the residual window). ``end_time_s`` and ``hold_deg`` default to the
+        manoeuvre's (``command``, else :attr:`manoeuvre`, else a step to ``reference.target``
+        shaped by ``shaper``: end time = the shaper's duration, hold = the target). A parameter
+        none of the asked metrics takes raises ``SimulationError`` naming it (a typo).
+        """
+        if not keys and command is None and not params:
+            return compute_metrics(self.theta, self.torque, self.energy, self.dt,
+                                   self.reference.target, self.actuator.limits,
+                                   self.residual_after)
+        return self._metrics(keys or METRIC_KEYS, params, command=command, strict=True)
+
+    def _metrics(self, keys, params, *, command=None, strict=True) -> dict:
+        from .metrics import get_metric, run_inputs
+
+        needed = {n for k in keys for n in get_metric(k).needs}
+        series = {n: getattr(self, n) for n in needed & set(self.SERIES)}
+        series.update(dt=self.dt, target=self.reference.target, limits=self.actuator.limits)
+        run = {"residual_after_s": self.residual_after}
+        if command is None:
+            run.update(run_inputs(self._manoeuvre()))
+        return evaluate(tuple(keys), series, params, command=command, defaults=run,
+                        strict=strict)
+
+    def _manoeuvre(self):
+        """The Command the run executed (:attr:`manoeuvre`, or the shaped step of today)."""
+        from .command import Step, shaped
+
+        if self.manoeuvre is not None:
+            return self.manoeuvre
+        step = Step(self.reference.target)
+        return shaped(step, self.shaper) if self.shaper is not None else step
 
     def plot(self, path=None, *, title: str | None = None):
         """The paper's two-panel figure (angle, rate, torque | modal displacements, energy)."""

@@ -1,0 +1,33 @@
+"""Print the metric table of docs/metrics.md (run from anywhere: ``python docs/make_metrics_table.py``).
+
+The table is generated from the registry ``flexslew.metrics.METRICS``: one row per registered
+metric (key, definition, window, unit, parameters with their defaults). tests/test_metrics_registry.py
+checks that docs/metrics.md quotes the current output (tests/doctables.py: text equal, numbers to
+one unit in the last digit).
+"""
+
+from __future__ import annotations
+
+from flexslew.metrics import METRICS
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|")
+
+
+def table() -> str:
+    lines = ["| key | definition | window | unit | parameters (default) |",
+             "|---|---|---|---|---|"]
+    for m in METRICS.values():
+        params = "; ".join(p.describe() for p in m.params) or "—"
+        lines.append("| " + " | ".join(_cell(c) for c in (
+            f"`{m.key}`", m.formula, m.window, m.unit, params)) + " |")
+    return "\n".join(lines)
+
+
+def main():
+    print(table())
+
+
+if __name__ == "__main__":
+    main()
