@@ -397,3 +397,12 @@ def test_docs_page_quotes_the_generated_table():
     doc = (ROOT / "docs" / "metrics.md").read_text()
     assert_quoted(out, doc, "docs/metrics.md", "docs/make_metrics_table.py")
     assert out.count("\n| `") == len(METRICS)
+
+
+def test_a_metric_is_callable_on_plain_series():
+    # By hand: theta 1 deg until t = 4.9, 0 after: about a 0 deg hold, a 0.5 deg band is held
+    # from t = 5.0; p-p over [0, 10] is 1 deg.
+    assert METRICS["hold_entry_time_s"]({"t": T1, "theta": TH1}, tolerance_deg=0.5,
+                                        end_time_s=0.0, hold_deg=0.0) == pytest.approx(5.0)
+    assert METRICS["hold_jitter_pp_deg"]({"t": T1, "theta": TH1},
+                                         window_start_s=0.0) == pytest.approx(1.0)
