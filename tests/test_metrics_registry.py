@@ -406,3 +406,47 @@ def test_a_metric_is_callable_on_plain_series():
                                         end_time_s=0.0, hold_deg=0.0) == pytest.approx(5.0)
     assert METRICS["hold_jitter_pp_deg"]({"t": T1, "theta": TH1},
                                          window_start_s=0.0) == pytest.approx(1.0)
+
+
+def test_a_user_metric_with_a_parameter_goes_through_the_table_and_the_run(runs):
+    # Truth: share of samples with |theta - theta_ref| > threshold, by NumPy on the run's series.
+    m = register_metric(Metric(
+        key="tracking_out_fraction", unit="1", needs=("theta", "theta_ref"),
+        params=(Param("threshold_deg", "deg", "the tracking threshold", minimum=0.0,
+                      strict=True),),
+        formula="share of samples with |θ − θ_ref| > threshold_deg", window="whole run",
+        function=lambda s, p: float(np.mean(np.abs(np.degrees(s["theta"] - s["theta_ref"]))
+                                            > p["threshold_deg"]))))
+    try:
+        r = runs["pid-awc"]
+        spec = parse_metrics_table({"threshold_deg": 0.1})
+        assert "tracking_out_fraction" in spec.keys()
+        want = np.mean(np.abs(np.degrees(r.theta - r.theta_ref)) > 0.1)
+        assert spec.compute(r)["tracking_out_fraction"] == want
+        assert r.metrics("tracking_out_fraction", threshold_deg=0.1) == {
+            "tracking_out_fraction": want}
+        with pytest.raises(ScenarioError, match="threshold_deg = -1.0: must be > 0"):
+            parse_metrics_table({"threshold_deg": -1})
+    finally:
+        fm._METRICS.pop(m.key)
+    with pytest.raises(ScenarioError, match="unknown metric parameter"):
+        parse_metrics_table({"threshold_deg": 0.1})
+
+
+def test_the_run_manoeuvre_field_sets_the_defaults(runs):
+    # Truth: a result carrying its Command takes end time and hold from it, as command= does.
+    import dataclasses
+
+    r = runs["pid-awc"]
+    cmd = Step(r.reference.target)
+    r2 = dataclasses.replace(r, manoeuvre=shaped(cmd, r.shaper) if r.shaper else cmd)
+    keys = ("hold_entry_time_s", "tracking_max_deg")
+    assert r2.metrics(*keys, tolerance_deg=1.0) == r.metrics(*keys, tolerance_deg=1.0,
+                                                              command=r2.manoeuvre)
+    r3 = dataclasses.replace(r, manoeuvre=Step(r.reference.target + math.radians(0.5)))
+    assert r3.metrics("hold_error_rms_deg", window_start_s=39.0)["hold_error_rms_deg"] == \
+        pytest.approx(math.degrees(np.sqrt(np.mean(
+            (r.theta[r.t >= 39.0 - 1e-9] - r.reference.target - math.radians(0.5)) ** 2))),
+            rel=1e-9)
+    with pytest.raises(SimulationError, match="must map series names"):
+        evaluate(("hold_jitter_pp_deg",), [T1, TH1], {"window_start_s": 0.0})

@@ -357,6 +357,9 @@ def evaluate(keys, series: Mapping, params: Mapping | None = None, *, command=No
     if isinstance(keys, str):
         keys = (keys,)
     keys = tuple(keys)
+    if not isinstance(series, Mapping):
+        raise error(f"series = {_short(series)}: must map series names (t, theta, ...) to their "
+                    f"values, e.g. {{'t': t, 'theta': theta}}")
     ms = [get_metric(k) for k in keys]
     if len(set(keys)) != len(keys):
         raise error(f"metrics {list(keys)}: a key is asked for twice")
