@@ -1,14 +1,19 @@
-"""Print the metric table of docs/metrics.md (run from anywhere: ``python docs/make_metrics_table.py``).
+"""Print the metric table of docs/metrics.md (``python docs/make_metrics_table.py``).
 
 The table is generated from the registry ``flexslew.metrics.METRICS``: one row per registered
-metric (key, definition, window, unit, parameters with their defaults). tests/test_metrics_registry.py
-checks that docs/metrics.md quotes the current output (tests/doctables.py: text equal, numbers to
-one unit in the last digit).
+metric (key, definition, window, unit, parameters with their defaults).
+tests/test_metrics_registry.py checks that docs/metrics.md quotes the current output
+(tests/doctables.py: text equal, numbers to one unit in the last digit).
 """
 
 from __future__ import annotations
 
-from flexslew.metrics import METRICS
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))   # this checkout's registry
+
+from flexslew.metrics import METRICS  # noqa: E402
 
 
 def _cell(text: str) -> str:

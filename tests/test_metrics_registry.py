@@ -94,7 +94,13 @@ def test_peak_torque_rate_of_a_ramp_and_a_jump():
     T = np.minimum(0.3 * t, 0.45)
     assert ev("peak_torque_rate_Nm_s", t=t, torque=T) == pytest.approx(0.3, rel=1e-9)
     T[1500:] += 0.2
-    assert ev("peak_torque_rate_Nm_s", t=t, torque=T) == pytest.approx((0.2 + 0.3 * dt) / dt, rel=1e-9)
+    assert ev("peak_torque_rate_Nm_s", t=t, torque=T) == pytest.approx((0.2 + 0.3 * dt) / dt,
+                                                                       rel=1e-9)
+    # uneven samples: rates 1/0.5 = 2 and 1/0.1 = 10 N m/s -> 10 (each step over its own dt)
+    t3, T3 = np.array([0.0, 0.5, 0.6]), np.array([0.0, 1.0, 2.0])
+    assert ev("peak_torque_rate_Nm_s", t=t3, torque=T3) == pytest.approx(10.0)
+    with pytest.raises(SimulationError, match="t: must increase strictly"):
+        ev("peak_torque_rate_Nm_s", t=np.array([0.0, 0.5, 0.5]), torque=T3)
 
 
 # ------------------------------------------------------------------ properties

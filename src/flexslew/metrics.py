@@ -371,8 +371,9 @@ def evaluate(keys, series: Mapping, params: Mapping | None = None, *, command=No
                 users = [m.key for m in _METRICS.values() if any(p.name == name for p in m.params)]
                 near = difflib.get_close_matches(str(name), sorted(declared) or parameter_names(),
                                                  n=1)
+                guess = f"; did you mean {near[0]!r}?" if near else ""
                 hint = (f"it is a parameter of {', '.join(users)}" if users else
-                        f"not a parameter of any metric{'; did you mean %r?' % near[0] if near else ''}")
+                        f"not a parameter of any metric{guess}")
                 raise error(f"metric parameter {_short(name)} = {_short(params[name])}: none of "
                             f"the metrics asked for ({', '.join(keys)}) takes it; {hint}")
     if command is not None:
@@ -543,8 +544,8 @@ for _m in (
     Metric("command_error_max_deg", "deg", ("t", "theta", "command"), (_END,),
            "max |θ − r_s|", _MAN, _tracking("command", _amax)),
     Metric("hold_entry_time_s", "s", ("t", "theta"), (_TOL, _END, _HOLD),
-           "t_k − end_time_s, t_k the first sample ≥ end_time_s from which |θ − θ_hold| ≤ "
-           "tolerance_deg to the run's end; NaN if the last sample is outside",
+           "t_k − end_time_s, t_k the first sample ≥ end_time_s from which "
+           "|θ − θ_hold| ≤ tolerance_deg to the run's end; NaN if the last sample is outside",
            "[end_time_s, end of run] (NaN if end_time_s is after the run or inf)", _hold_entry),
     Metric("hold_error_rms_deg", "deg", ("t", "theta"), (_W0, _W1, _HOLD),
            "√(mean (θ − θ_hold)²)", _WIN, _hold_rms),
