@@ -62,6 +62,28 @@ def test_rigid_pd_continuous_closed_form(J, kp, kd):
     assert a.gain_margin == math.inf and a.phase_crossings == ()
 
 
+def test_rigid_pid_lower_gain_margin_closed_form():
+    # truth: L = (kd s^2 + kp s + ki) / (J s^3) is real and negative where ki = kd w^2, there
+    # L = -kp / (J w^2): lower gain margin J ki / (kd kp) at w = sqrt(ki / kd)
+    J, kp, ki, kd = 30.0, 0.675, 3e-4, 8.1
+    a = analyse(PIDAntiWindup(kp=kp, ki=ki, kd=kd), FlexibleSpacecraft(J, []), dt=DT,
+                continuous=True)
+    assert a.stable
+    assert a.lower_gain_margin_frequency == pytest.approx(math.sqrt(ki / kd), rel=1e-9)
+    assert a.lower_gain_margin == pytest.approx(J * ki / (kd * kp), rel=1e-9)
+    assert same_set(a.poles, np.roots([J, kd, kp, ki]), 1e-9)
+
+
+def test_sampling_costs_half_a_sample_of_phase():
+    # truth: the ZOH is a delay of dt/2 at low frequency: the discrete phase margin is the
+    # continuous one less w_c dt / 2 (rad), to O((w_c dt)^2)
+    for c in (PIDAntiWindup(), VSOFC(switching="tanh"), pd_notch(PAPER, method="zoh")):
+        d = analyse(c, PAPER, dt=DT)
+        k = analyse(c, PAPER, dt=DT, continuous=True)
+        shift = math.degrees(k.phase_margin_frequency * DT / 2)
+        assert k.phase_margin_deg - d.phase_margin_deg == pytest.approx(shift, rel=0.02)
+
+
 @settings(max_examples=30, deadline=None)
 @given(J=st.floats(1.0, 1000.0), kp=st.floats(1e-3, 10.0), kd=st.floats(1e-2, 100.0))
 def test_rigid_pd_discrete_closed_form(J, kp, kd):
@@ -104,16 +126,21 @@ def test_margins_match_python_control_continuous():
     assert a.stability_margin == pytest.approx(min(sm), rel=1e-3)
 
 
-@pytest.mark.parametrize("make", [
-    lambda: PIDAntiWindup(),
-    lambda: pd_notch(PAPER),
-    lambda: VSOFC(switching="tanh"),
+@pytest.mark.parametrize("make,lag", [
+    (lambda: PIDAntiWindup(), 0.0),
+    (lambda: PIDAntiWindup(), 0.2),
+    (lambda: pd_notch(PAPER), 0.0),
+    (lambda: VSOFC(switching="tanh"), 0.05),
 ])
-def test_poles_match_control_feedback_discrete(make):
+def test_poles_match_control_feedback_discrete(make, lag):
     # truth: the closed loop of control.c2d(plant.to_control(), dt, 'zoh') (scipy's expm, not
-    # the module's modal ZOH) with the controller assembled here by hand, control.feedback
+    # the module's modal ZOH) with the controller assembled here by hand, control.feedback;
+    # the kernel's lag T_k = a T_(k-1) + (1 - a) u_k is (1 - a) z / (z - a), a = exp(-dt/tau)
     c = make()
     Pd = control.c2d(PAPER.to_control(), DT, "zoh")
+    if lag:
+        a_ = math.exp(-DT / lag)
+        Pd = Pd * control.ss(control.tf([1 - a_, 0.0], [1.0, -a_], DT))
     if isinstance(c, PIDAntiWindup):       # u = -(kp + ki dt / (z - 1)) theta - kd theta'
         K = control.ss([[1.0]], [[c.ki * DT, 0.0]], [[1.0]], [[c.kp, c.kd]], DT)
     elif isinstance(c, VSOFC):             # u = -(k beta / b_hat) (lam theta + theta')
@@ -123,7 +150,7 @@ def test_poles_match_control_feedback_discrete(make):
         K = control.c2d(c.system if isinstance(c.system, control.StateSpace)
                         else control.ss(c.system), DT, c.method)
     cl = control.feedback(Pd, K)           # negative feedback u = -K y
-    a = analyse(c, PAPER, dt=DT)
+    a = analyse(c, PAPER, dt=DT, actuator=Actuator(lag=lag))
     assert a.stable
     assert same_set(a.poles, control.poles(cl), 1e-8)
     # the loop's response at the reported crossover, from python-control's own evaluation
@@ -357,3 +384,19 @@ def test_cli_analyse(tmp_path):
                       (["pid-awc", "--plot", str(tmp_path / "x.foo")], "unknown image format")):
         res = run.invoke(app, ["analyse", *args])
         assert res.exit_code == 2 and "error:" in res.output and msg in res.output
+
+
+def test_docs_quote_the_measured_margins():
+    # truth: docs/analysis.md quotes the current output of docs/make_analysis_tables.py: the
+    # same text, every number to one unit in the last digit shown (tests/doctables.py)
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from doctables import assert_quoted
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, str(root / "docs" / "make_analysis_tables.py")],
+                         capture_output=True, text=True, check=True, cwd=root).stdout
+    assert out.strip()
+    assert_quoted(out, (root / "docs" / "analysis.md").read_text(), "docs/analysis.md",
+                  "docs/make_analysis_tables.py")

@@ -124,6 +124,11 @@ class Analysis:
     response: np.ndarray = field(default=None, repr=False)
 
     @property
+    def closed_loop(self):
+        """``control.feedback(loop, 1)``: the closed loop seen from a torque input at the break."""
+        return _control().feedback(self.loop, 1)
+
+    @property
     def gain_margin_db(self) -> float:
         return 20.0 * math.log10(self.gain_margin) if self.gain_margin > 0 else -math.inf
 
@@ -401,7 +406,7 @@ def analyse(controller, plant, *, dt: float, continuous: bool = False,
     track = np.arange(cur.size)
     for g in np.linspace(0.0, 1.0, CONTINUATION_STEPS + 1)[1:]:
         new = np.linalg.eigvals(_closed(Ag, Bg, Cg, lin, g))
-        scale = np.maximum(np.abs(cur), 1e-300)[:, None]
+        scale = np.maximum(np.abs(cur), 1e-6 * np.abs(cur).max() + 1e-300)[:, None]
         _, col = linear_sum_assignment(np.abs(cur[:, None] - new[None, :]) / scale)
         cur = new[col]
     modes = []
