@@ -84,7 +84,7 @@ def test_sampling_costs_half_a_sample_of_phase():
         assert k.phase_margin_deg - d.phase_margin_deg == pytest.approx(shift, rel=0.02)
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=30, deadline=5000)
 @given(J=st.floats(1.0, 1000.0), kp=st.floats(1e-3, 10.0), kd=st.floats(1e-2, 100.0))
 def test_rigid_pd_discrete_closed_form(J, kp, kd):
     # truth: x = [theta, theta'], Phi = [[1, dt], [0, 1]], Gam = [dt^2/2J, dt/J], u = -kp theta -
