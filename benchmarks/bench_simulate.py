@@ -355,8 +355,12 @@ def measure_user_python(repeat: int = 3, duration: float = 5.0) -> dict:
     """ns per step of a PD written in Python (PythonController), called back from the
     compiled loop, beside the same law compiled (a static-gain LTIController), single run."""
     import flexslew as fs
+    from flexslew.controllers import REGISTRY
     ns = {}
-    exec(USER_PYTHON, ns)
+    if "bench_pd" in REGISTRY:            # defined by an earlier call in this process
+        ns["BenchPD"] = REGISTRY["bench_pd"]
+    else:
+        exec(USER_PYTHON, ns)
     plant = fs.FlexibleSpacecraft.paper()
     steps = int(round(duration / DT))
     kw = dict(duration=duration, dt=DT)
