@@ -1,0 +1,574 @@
+"""The explorer's page: one Bokeh document per browser session.
+
+Every control's ``on_change`` only records the new value and hands the whole design to a
+:class:`~flexslew.explore.coalesce.Coalescer`; its worker simulates the newest design, decimates
+the series for the plots' pixel width (:func:`~flexslew.explore.decimate.minmax_decimate`) and
+schedules one batched document update on the server's event loop. Values typed into a field are
+parsed as numbers and validated by the scenario loader before they touch the design; an invalid
+one gives a message on the page and changes nothing. Nothing the page sends is evaluated.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import logging
+import math
+import threading
+import time
+from functools import partial
+
+import numpy as np
+
+from ..errors import FlexslewError
+from ..metrics import METRIC_KEYS
+from .coalesce import Coalescer
+from .decimate import minmax_indices
+from .state import ExplorerState
+
+log = logging.getLogger("flexslew.explore")
+
+#: Plot frame width in pixels: the number of decimation columns.
+FRAME_WIDTH = 520
+FRAME_HEIGHT = 190
+#: Floor of the log-scale energy plot, relative to the run's peak (E = 0 before the slew).
+ENERGY_RANGE = 1e-9
+SENS_POINTS = 1200
+MODE_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
+               "#7f7f7f", "#bcbd22", "#17becf")
+A_COLOR = "#999999"
+
+_CSS = """
+:host { font-family: sans-serif; font-size: 13px; }
+table.m { border-collapse: collapse; }
+table.m td, table.m th { padding: 1px 8px; border-bottom: 1px solid #ddd; text-align: right; }
+table.m td.k, table.m th.k { text-align: left; }
+"""
+
+
+def _fmt(key, v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float) and math.isnan(v):
+        return "never" if key == "settling_time_s" else "nan"
+    return f"{v:.6g}"
+
+
+def metrics_html(b: dict | None, a: dict | None) -> str:
+    """The metrics table: current design B beside the pinned design A."""
+    rows = []
+    for k in METRIC_KEYS:
+        vb = "" if b is None else _fmt(k, b[k])
+        va = "" if a is None else _fmt(k, a[k])
+        rows.append(f'<tr><td class="k">{html.escape(k)}</td>'
+                    f'<td class="b" data-key="{k}">{vb}</td>'
+                    f'<td class="a" data-key="{k}">{va}</td></tr>')
+    return ('<table class="m"><thead><tr><th class="k">metric</th><th>B (tuning)</th>'
+            '<th>A (pinned)</th></tr></thead><tbody>' + "".join(rows) + "</tbody></table>")
+
+
+def _msg(text: str, kind: str = "info") -> str:
+    color = {"info": "#333", "error": "#b00020", "ok": "#1b5e20"}[kind]
+    body = html.escape(text).replace("\n", "<br>")
+    return f'<div style="color:{color}; white-space:normal; max-width:1050px">{body}</div>'
+
+
+class ExplorerSession:
+    """The widgets, plots and run machinery of one browser session."""
+
+    def __init__(self, doc, state: ExplorerState, out, *, registry=None):
+        self.doc = doc
+        self.state = state
+        self.out = out
+        self.design = state.initial_design()
+        self.current = None       # RunOutput shown as B
+        self.current_seq = 0
+        self.pinned = None        # RunOutput pinned as A
+        self._applied_seq = 0
+        self._syncing = False
+        self._window = None
+        self._campaign_thread = None
+        self._closed = False
+        # run 1 is the file's design, drawn with the page; changes are runs 2, 3, ...
+        self.runner = Coalescer(self._compute, self._done, name="flexslew-explore-run",
+                                first_seq=2)
+        self.redraw = Coalescer(self._compute_window, self._done_window,
+                                name="flexslew-explore-redraw")
+        if registry is not None:
+            registry.add(self)
+        self._build()
+        first = state.initial_output()          # the file's design, run once per server
+        self._apply(1, first.design, (first, self._draw(first, None)), None)
+
+    # -- layout -----------------------------------------------------------------------------
+    def _build(self):
+        from bokeh.layouts import column, row
+        from bokeh.models import (Button, Checkbox, CheckboxGroup, ColumnDataSource, Div,
+                                  InlineStyleSheet, Range1d, Select, Slider, Span, TextInput)
+        from bokeh.plotting import figure
+
+        st = self.state
+        sheet = InlineStyleSheet(css=_CSS)
+        dur = float(st.base.duration_s)
+        self.x_range = Range1d(0.0, dur, bounds=(0.0, dur), name="x_range")
+        self.sliders, self.texts = {}, {}
+
+        def numeric(p):
+            s = Slider(name=p.name, title=f"{p.label}" + (f" [{p.unit}]" if p.unit else ""),
+                       start=p.start, end=p.end, step=p.step, value=self.design[p.name],
+                       width=250, format="0[.]0000", css_classes=[_css_name("s", p.name)])
+            t = TextInput(name=f"{p.name}_text", value=repr(float(self.design[p.name])),
+                          width=90, title="type", css_classes=[_css_name("t", p.name)])
+            s.on_change("value", partial(self._on_slider, p.name))
+            t.on_change("value", partial(self._on_text, p.name))
+            self.sliders[p.name], self.texts[p.name] = s, t
+            return row(s, t)
+
+        # shaper
+        self.w_shaper = Select(name="shaper", title="input shaper", value=self.design["shaper"],
+                               options=list(st.shaper_choices), width=160)
+        self.w_shaper.on_change("value", self._on_shaper)
+        labels = [f"mode {i + 1} ({float(st.plant.frequencies[i]):.4g} rad/s)"
+                  for i in range(st.n_modes)]
+        self.w_modes = CheckboxGroup(name="shaper_modes", labels=labels,
+                                     active=[m - 1 for m in self.design["shaper_modes"]])
+        self.w_modes.on_change("active", self._on_modes)
+        # controller
+        self.w_ctrl = Select(name="controller", title="controller",
+                             value=self.design["controller"], options=list(st.kinds), width=160)
+        self.w_ctrl.on_change("value", self._on_controller)
+        self.gain_boxes = {}
+        for kind in st.kinds:
+            items = [numeric(p) for p in st.params if p.kind == kind]
+            for name, spec in st.options.get(kind, ()):
+                key = f"{kind}.{name}"
+                if key not in self.design:
+                    continue
+                if spec is bool:
+                    w = Checkbox(name=key, label=name, active=bool(self.design[key]))
+                    w.on_change("active", partial(self._on_option, key))
+                else:
+                    w = Select(name=key, title=name, value=str(self.design[key]),
+                               options=list(spec), width=120)
+                    w.on_change("value", partial(self._on_option, key))
+                items.append(w)
+            self.gain_boxes[kind] = column(*items, visible=(kind == self.design["controller"]))
+        groups = {}
+        for p in st.params:
+            if not p.kind:
+                groups.setdefault(p.group, []).append(numeric(p))
+
+        def head(text):
+            return Div(text=f"<b>{html.escape(text)}</b>", stylesheets=[sheet])
+
+        controls = column(
+            head("shaper"), self.w_shaper, self.w_modes, *groups["shaper"],
+            head("controller"), self.w_ctrl, *self.gain_boxes.values(),
+            head("reference"), *groups["reference"],
+            head("plant, actuator, disturbance"), *groups["plant"],
+            head("true plant: frequency error per mode (Eq. 47)"), *groups["uncertainty"],
+            width=370)
+
+        # plots
+        def fig(title, y_label, **kw):
+            f = figure(title=title, frame_width=FRAME_WIDTH, frame_height=FRAME_HEIGHT,
+                       tools="xpan,xwheel_zoom,box_zoom,reset,save", toolbar_location="right",
+                       output_backend="canvas", **kw)
+            f.yaxis.axis_label = y_label
+            return f
+
+        n = st.n_modes
+        empty = {"angle": ("theta", "theta_ref"), "torque": ("command", "applied"),
+                 "q": tuple(f"q{i + 1}" for i in range(n)), "energy": ("y",), "sens": ("y",)}
+        self.sources = {}
+        for ab in ("A", "B"):
+            for key, ys in empty.items():
+                self.sources[f"{ab}.{key}"] = ColumnDataSource(
+                    data={"x": np.zeros(0), **{y: np.zeros(0) for y in ys}}, name=f"{ab}.{key}")
+        self._empty = empty
+        f1 = fig("hub angle", "deg", x_range=self.x_range)
+        f2 = fig("torque", "N m", x_range=self.x_range)
+        f3 = fig("modal displacements q", "q", x_range=self.x_range)
+        f4 = fig("vibration energy E", "E", x_range=self.x_range, y_axis_type="log")
+        f5 = fig("shaper sensitivity |V(ω)|, true modes in red", "V")
+        for f in (f1, f2, f3, f4):
+            f.xaxis.axis_label = "t [s]"
+        f5.xaxis.axis_label = "ω [rad/s]"
+        S = self.sources
+        kwA = dict(color=A_COLOR, line_dash="dashed", line_width=1.2)
+        f1.line("x", "theta", source=S["A.angle"], legend_label="A θ", **kwA)
+        f1.line("x", "theta_ref", source=S["B.angle"], color="#ff7f0e", line_dash="dotted",
+                legend_label="reference")
+        f1.line("x", "theta", source=S["B.angle"], color="#1f77b4", legend_label="θ")
+        self.target_span = Span(location=float(st.base.reference.target_deg),
+                                dimension="width", line_color="#2ca02c", line_dash="dashed",
+                                name="target")
+        f1.add_layout(self.target_span)
+        f2.line("x", "applied", source=S["A.torque"], legend_label="A applied", **kwA)
+        f2.line("x", "command", source=S["B.torque"], color="#ff7f0e", alpha=0.7,
+                legend_label="command")
+        f2.line("x", "applied", source=S["B.torque"], color="#1f77b4", legend_label="applied")
+        for i in range(n):
+            f3.line("x", f"q{i + 1}", source=S["A.q"], color=A_COLOR, line_width=0.8)
+        for i in range(n):
+            f3.line("x", f"q{i + 1}", source=S["B.q"], color=MODE_COLORS[i % 10],
+                    legend_label=f"q{i + 1}")
+        f4.line("x", "y", source=S["A.energy"], legend_label="A", **kwA)
+        f4.line("x", "y", source=S["B.energy"], color="#1f77b4", legend_label="B")
+        f5.line("x", "y", source=S["A.sens"], legend_label="A", **kwA)
+        f5.line("x", "y", source=S["B.sens"], color="#1f77b4", legend_label="B")
+        self.modes_src = ColumnDataSource(data={"x": [], "y0": [], "y1": []}, name="true_modes")
+        self.nominal_src = ColumnDataSource(data={"x": [], "y0": [], "y1": []},
+                                            name="nominal_modes")
+        f5.segment("x", "y0", "x", "y1", source=self.nominal_src, color="#555555",
+                   line_dash="dotted", legend_label="nominal modes")
+        f5.segment("x", "y0", "x", "y1", source=self.modes_src, color="#d62728", line_width=2,
+                   legend_label="true modes")
+        f5.add_layout(Span(location=st.vtol, dimension="width", line_color="#2ca02c",
+                           line_dash="dashed"))
+        for f in (f1, f2, f3, f4, f5):
+            f.legend.location = "top_right"
+            f.legend.click_policy = "hide"
+            f.legend.label_text_font_size = "9pt"
+            f.legend.background_fill_alpha = 0.6
+        self.x_range.on_change("start", self._on_window)
+        self.x_range.on_change("end", self._on_window)
+
+        # outputs and actions
+        # fixed sizes: a new text does not make the browser lay the page out again
+        self.status = Div(name="status", text=_msg("simulating ..."), width=1050, height=40,
+                          stylesheets=[sheet])
+        self.metrics = Div(name="metrics", text=metrics_html(None, None), width=430,
+                           height=250, stylesheets=[sheet])
+        # the last drawn run, for scripts (tests, benchmark): a model no view draws
+        self.run_info = ColumnDataSource(name="run_info", data={}, tags=[""])
+        b_pin = Button(name="pin", label="pin current as A", width=140)
+        b_unpin = Button(name="unpin", label="clear A", width=80)
+        b_pin.on_click(self._on_pin)
+        b_unpin.on_click(self._on_unpin)
+        self.w_save_name = TextInput(name="save_name", value=f"{st.base.name or 'design'}-explore",
+                                     title="scenario file name", width=200)
+        b_save = Button(name="save", label="save as scenario TOML", width=170)
+        b_save.on_click(self._on_save)
+        self.save_msg = Div(name="save_msg", text="", width=520, stylesheets=[sheet])
+        self.w_samples = TextInput(name="campaign_samples", value="200", title="samples",
+                                   width=80)
+        self.b_campaign = Button(name="campaign", label="run a small campaign", width=170)
+        self.b_campaign.on_click(self._on_campaign)
+        self.campaign_msg = Div(name="campaign_msg", text="", width=520, stylesheets=[sheet])
+        actions = column(
+            row(b_pin, b_unpin),
+            row(self.w_save_name, column(Div(text="&nbsp;"), b_save)), self.save_msg,
+            row(self.w_samples, column(Div(text="&nbsp;"), self.b_campaign)), self.campaign_msg,
+        )
+        out_col = column(
+            Div(text=f"<b>flexslew explore</b>: {html.escape(st.base.name or 'scenario')} "
+                     f"&mdash; {html.escape(st.base.description)}", width=1050,
+                stylesheets=[sheet]),
+            self.status,
+            row(f1, f2), row(f3, f4), row(f5, self.metrics),
+            actions)
+        self.doc.add_root(row(controls, out_col))
+        self.doc.add_root(self.run_info)
+        self.doc.title = f"flexslew explore: {st.base.name}"
+        self.doc.on_session_destroyed(lambda ctx: self.close())
+
+    # -- events (event loop) ----------------------------------------------------------------
+    def _submit(self):
+        d = dict(self.design)
+        self.runner.submit(d)
+
+    def _on_slider(self, name, attr, old, new):
+        if self._syncing:
+            return
+        self._syncing = True
+        try:
+            self.texts[name].value = repr(float(new))
+        finally:
+            self._syncing = False
+        self.design[name] = float(new)
+        self._submit()
+
+    def _on_text(self, name, attr, old, new):
+        if self._syncing:
+            return
+        try:
+            v = self.state.parse_value(name, new)
+            trial = dict(self.design)
+            trial[name] = v
+            self.state.scenario_for(trial)          # validated before it touches the design
+        except FlexslewError as exc:
+            self.status.text = _msg(f"not applied: {exc}", "error")
+            return
+        s = self.sliders[name]
+        self._syncing = True
+        try:
+            if v < s.start:
+                s.start = v
+            if v > s.end:
+                s.end = v
+            s.value = v
+        finally:
+            self._syncing = False
+        self.design[name] = v
+        self._submit()
+
+    def _on_shaper(self, attr, old, new):
+        self.design["shaper"] = str(new)
+        self._submit()
+
+    def _on_modes(self, attr, old, new):
+        self.design["shaper_modes"] = tuple(sorted(int(i) + 1 for i in new))
+        self._submit()
+
+    def _on_controller(self, attr, old, new):
+        for kind, box in self.gain_boxes.items():
+            box.visible = kind == new
+        self.design["controller"] = str(new)
+        self._submit()
+
+    def _on_option(self, key, attr, old, new):
+        self.design[key] = bool(new) if attr == "active" else str(new)
+        self._submit()
+
+    # -- runs (worker thread) -----------------------------------------------------------------
+    def _compute(self, design):
+        t0 = time.perf_counter()
+        out = self.state.run(design)
+        draw = self._draw(out, self._window)
+        out.extra["compute_s"] = time.perf_counter() - t0
+        out.extra["t_start"], out.extra["t_end"] = t0, time.perf_counter()
+        return out, draw
+
+    def _draw(self, out, window) -> dict:
+        """Decimated series of a run, one table per plot (time plots over ``window``)."""
+        r = out.result
+        t = r.t
+        cols = FRAME_WIDTH
+
+        def table(**series):
+            idx = minmax_indices(t, np.column_stack(list(series.values())), cols,
+                                 x_range=window)
+            return {"x": t[idx], **{k: np.ascontiguousarray(v[idx]) for k, v in series.items()}}
+
+        e = np.asarray(r.energy, dtype=float)
+        top = float(np.nanmax(e)) if e.size and np.isfinite(e).any() else 1.0
+        q = {f"q{i + 1}": r.q[:, i] for i in range(r.q.shape[1])}
+        return {"angle": table(theta=np.degrees(r.theta), theta_ref=np.degrees(r.theta_ref)),
+                "torque": table(command=r.torque_command, applied=r.torque),
+                "q": table(**q),
+                "energy": table(y=np.maximum(e, max(top * ENERGY_RANGE, 1e-300))),
+                "sens": self._sensitivity(out)}
+
+    def _sensitivity(self, out) -> dict:
+        from ..shaping import sensitivity
+        w_true = np.asarray(out.result.true_plant.frequencies, dtype=float)
+        w_nom = np.asarray(self.state.plant.frequencies, dtype=float)
+        top = 1.15 * max(float(w_true.max()), float(w_nom.max()))
+        om = np.linspace(top / SENS_POINTS, top, SENS_POINTS)
+        if out.shaper is None:
+            v = np.ones_like(om)
+        else:
+            v = sensitivity(out.shaper, om, float(self.state.plant.damping[0]))
+        return {"x": om, "y": v}
+
+    def _done(self, seq, design, result, error):
+        if self._closed:
+            return
+        self.doc.add_next_tick_callback(partial(self._apply, seq, design, result, error))
+
+    def _apply(self, seq, design, result, error):
+        if seq <= self._applied_seq:
+            return
+        self._applied_seq = seq
+        if error is not None:
+            if isinstance(error, FlexslewError):
+                self.status.text = _msg(f"not simulated: {error}", "error")
+            else:
+                log.error("explore: internal error on design %s", design, exc_info=error)
+                self.status.text = _msg(f"internal error ({type(error).__name__}): {error}; the "
+                                        "plots show the last good run", "error")
+            return
+        out, draw = result
+
+        self.doc.hold("combine")
+        try:
+            self._set_draw("B", draw)
+            self.current, self.current_seq = out, seq
+            target = float(out.scenario.reference.target_deg)
+            if self.target_span.location != target:
+                self.target_span.location = target
+            w_true = np.asarray(out.result.true_plant.frequencies, dtype=float)
+            if not np.array_equal(self.modes_src.data["x"], w_true):
+                self.modes_src.data = {"x": w_true, "y0": np.zeros_like(w_true),
+                                       "y1": np.ones_like(w_true)}
+            if len(self.nominal_src.data["x"]) == 0:
+                w_nom = np.asarray(self.state.plant.frequencies, dtype=float)
+                self.nominal_src.data = {"x": w_nom, "y0": np.zeros_like(w_nom),
+                                         "y1": np.full_like(w_nom, 0.5)}
+            self._show_metrics()
+            self.status.text = _msg(f"run {seq}: simulated {out.scenario.duration_s:g} s in "
+                                    f"{1e3 * out.sim_s:.0f} ms; shaper: {out.shaper_note}", "ok")
+            ex = out.extra
+            info = {"seq": seq, "design": _jsonable(design), "sim_ms": 1e3 * out.sim_s,
+                    "compute_ms": 1e3 * ex.get("compute_s", out.sim_s),
+                    "metrics": out.metrics}
+            self.run_info.tags = [json.dumps(_finite(info), allow_nan=False)]
+        finally:
+            self.doc.unhold()
+
+    def _show_metrics(self):
+        self.metrics.text = metrics_html(None if self.current is None else self.current.metrics,
+                                         None if self.pinned is None else self.pinned.metrics)
+
+    def _set_draw(self, ab, draw):
+        for key, data in draw.items():
+            self.sources[f"{ab}.{key}"].data = data
+
+    # -- zoom: re-decimate the visible window -------------------------------------------------
+    def _on_window(self, attr, old, new):
+        lo, hi = self.x_range.start, self.x_range.end
+        if lo is None or hi is None or not hi > lo:
+            return
+        dur = float(self.state.base.duration_s)
+        self._window = None if (lo <= 0 and hi >= dur) else (float(lo), float(hi))
+        self.redraw.submit((self._window, self.current, self.pinned, self.current_seq))
+
+    def _compute_window(self, value):
+        window, cur, pin, seq = value
+        return ({} if cur is None else self._draw(cur, window),
+                {} if pin is None else self._draw(pin, window), seq)
+
+    def _done_window(self, seq, value, result, error):
+        if self._closed or error is not None:
+            return
+        self.doc.add_next_tick_callback(partial(self._apply_window, result))
+
+    def _apply_window(self, result):
+        b, a, seq = result
+        self.doc.hold("combine")
+        try:
+            if b and seq == self.current_seq:
+                self._set_draw("B", b)
+            if a:
+                self._set_draw("A", a)
+        finally:
+            self.doc.unhold()
+
+    # -- actions ------------------------------------------------------------------------------
+    def _on_pin(self):
+        if self.current is None:
+            self.status.text = _msg("nothing to pin yet: wait for the first run", "error")
+            return
+        self.pinned = self.current
+        self._set_draw("A", self._draw(self.pinned, self._window))
+        self._show_metrics()
+
+    def _on_unpin(self):
+        self.pinned = None
+        for key, ys in self._empty.items():
+            self.sources[f"A.{key}"].data = {"x": np.zeros(0), **{y: np.zeros(0) for y in ys}}
+        self._show_metrics()
+
+    def _on_save(self):
+        if self.current is None:
+            self.save_msg.text = _msg("nothing to save yet: wait for the first run", "error")
+            return
+        out, seq = self.current, self.current_seq
+        try:
+            path = self.state.save(out.scenario, self.w_save_name.value, self.out,
+                                   header=_save_header(self.state, out, seq))
+        except FlexslewError as exc:
+            self.save_msg.text = _msg(f"not saved: {exc}", "error")
+            return
+        self.save_msg.tags = [str(path)]
+        self.save_msg.text = _msg(f"saved {path} (the design of run {seq}); "
+                                  f"`flexslew simulate {path}` repeats it exactly", "ok")
+
+    def _on_campaign(self):
+        if self.current is None:
+            self.campaign_msg.text = _msg("wait for the first run", "error")
+            return
+        if self._campaign_thread is not None and self._campaign_thread.is_alive():
+            self.campaign_msg.text = _msg("a campaign is already running", "error")
+            return
+        try:
+            from .._validate import as_int
+            text = self.w_samples.value.strip()
+            n = as_int("samples", int(text) if text.lstrip("-").isdigit() else text, lo=1,
+                       hi=5000, hint="type a whole number of samples, e.g. 200")
+        except FlexslewError as exc:
+            self.campaign_msg.text = _msg(f"not run: {exc}", "error")
+            return
+        out, seq = self.current, self.current_seq
+        self.b_campaign.disabled = True
+        self.campaign_msg.text = _msg(f"running {n} samples on the design of run {seq} ...")
+
+        def work():
+            try:
+                res, err = self.state.campaign(out.scenario, n), None
+            except Exception as exc:
+                res, err = None, exc
+            if not self._closed:
+                self.doc.add_next_tick_callback(partial(self._campaign_done, seq, res, err))
+
+        self._campaign_thread = threading.Thread(target=work, name="flexslew-explore-campaign",
+                                                 daemon=True)
+        self._campaign_thread.start()
+
+    def _campaign_done(self, seq, res, err):
+        self.b_campaign.disabled = False
+        if err is not None:
+            if not isinstance(err, FlexslewError):
+                log.error("explore: campaign failed", exc_info=err)
+            self.campaign_msg.text = _msg(f"campaign not run: {type(err).__name__}: {err}",
+                                          "error")
+            return
+        lo, hi = res["interval"]
+        stale = "" if seq == self.current_seq else " (the design has changed since)"
+        self.campaign_msg.tags = [json.dumps(_finite(res), allow_nan=False)]
+        self.campaign_msg.text = _msg(
+            f"pass rate {100 * res['pass_rate']:.1f} % ({res['passed']}/{res['samples']}; 95 % "
+            f"Wilson interval {100 * lo:.1f}-{100 * hi:.1f} %) on the design of run {seq}{stale};"
+            f" requirements: {', '.join(res['requirements'])}; dispersed: "
+            f"{', '.join(res['dispersions'])}; seed {res['seed']}; {res['errors']} failed runs; "
+            f"{res['elapsed_s']:.1f} s", "ok")
+
+    def close(self):
+        self._closed = True
+        self.runner.close(timeout=2.0)
+        self.redraw.close(timeout=2.0)
+
+
+def _css_name(prefix, name) -> str:
+    """A CSS class for a control (``fs-s-vsofc-lam``: the slider of ``vsofc.lam``)."""
+    return f"fs-{prefix}-" + "".join(c if c.isalnum() else "-" for c in name)
+
+
+def _finite(obj):
+    """NaN and infinities as None (JSON has neither), recursively."""
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def _jsonable(design: dict) -> dict:
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in design.items()}
+
+
+def _save_header(state, out, seq) -> str:
+    init = state.initial_design()
+    changed = [f"{k} = {out.design[k]!r}" for k in sorted(out.design)
+               if out.design[k] != init.get(k)]
+    return ("# Saved by `flexslew explore` (run " + str(seq) + ") from "
+            + (state.base.name or "scenario") + "; controls changed: "
+            + (", ".join(changed) if changed else "none") + ".\n")
+
+
+def make_document(doc, *, state: ExplorerState, out, registry=None):
+    """Bokeh application entry: build one session's page into ``doc``."""
+    ExplorerSession(doc, state, out, registry=registry)
