@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import copy
 import math
+import os
 import re
 import threading
 import time
@@ -125,7 +126,7 @@ def sanitise_name(name) -> str:
     s = _SAFE.sub("-", str(name or "")).strip(".-_ ")
     if s.lower().endswith(".toml"):
         s = s[:-5].rstrip(".-_")
-    s = re.sub(r"\.{2,}", ".", s)[:64].strip(".-_") or "design"
+    s = re.sub(r"-{2,}", "-", re.sub(r"\.{2,}", ".", s))[:64].strip(".-_") or "design"
     return s + ".toml"
 
 
@@ -418,7 +419,7 @@ class ExplorerState:
         leaf = sanitise_name(name)
         stem = leaf[:-5]
         k = 1
-        while d.exists(leaf):
+        while d.exists(leaf) or os.path.lexists(d.path / leaf):   # a link or dir: not ours
             k += 1
             if k > 999:
                 raise ScenarioError(f"save {stem}.toml: {stem}-2 .. {stem}-999 exist already in "
