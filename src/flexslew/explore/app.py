@@ -461,14 +461,24 @@ class ExplorerSession:
             self.status.text = _msg("nothing to pin yet: wait for the first run", "error")
             return
         self.pinned = self.current
-        self._set_draw("A", self._draw(self.pinned, self._window))
-        self._show_metrics()
+        draw = self._draw(self.pinned, self._window)
+        self.doc.hold("combine")
+        try:
+            self._set_draw("A", draw)
+            self._show_metrics()
+        finally:
+            self.doc.unhold()
 
     def _on_unpin(self):
         self.pinned = None
-        for key, ys in self._empty.items():
-            self.sources[f"A.{key}"].data = {"x": np.zeros(0), **{y: np.zeros(0) for y in ys}}
-        self._show_metrics()
+        self.doc.hold("combine")
+        try:
+            for key, ys in self._empty.items():
+                self.sources[f"A.{key}"].data = {"x": np.zeros(0),
+                                                 **{y: np.zeros(0) for y in ys}}
+            self._show_metrics()
+        finally:
+            self.doc.unhold()
 
     def _on_save(self):
         if self.current is None:

@@ -88,11 +88,11 @@ async ([name, values, gap_ms, timeout_ms]) => {
 
 
 def source_data(page, name: str) -> dict:
-    """``{"x": [...], "y": [...]}`` of the page's ColumnDataSource ``name``."""
+    """The columns of the page's ColumnDataSource ``name``, as lists."""
     return page.evaluate(
-        "(n) => { const d = Bokeh.documents[0].get_model_by_name(n).data;"
-        " const get = (k) => Array.from(d instanceof Map ? d.get(k) : d[k]);"
-        " return {x: get('x'), y: get('y')}; }", name)
+        "(n) => { const d = Bokeh.documents[0].get_model_by_name(n).data; const out = {};"
+        " const m = d instanceof Map ? d : new Map(Object.entries(d));"
+        " for (const [k, v] of m) out[k] = Array.from(v); return out; }", name)
 
 
 def model_text(page, name: str) -> str:

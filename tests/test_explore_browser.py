@@ -1,0 +1,222 @@
+"""The explorer in a real browser: headless Debian Chromium driven by Playwright.
+
+The server runs in this process on a free loopback port and is stopped by the fixture's
+finaliser; the browser is closed by its own. Skips only when no Chromium binary exists.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from flexslew.explore import ExplorerServer
+from flexslew.explore.browser import ARGS, READY, RUN_INFO, chromium, model_text, source_data
+from flexslew.scenario import load_scenario
+
+pytestmark = [pytest.mark.browser, pytest.mark.timeout(180)]
+
+
+@pytest.fixture(scope="module")
+def out_dir(tmp_path_factory):
+    return tmp_path_factory.mktemp("explore-out")
+
+
+@pytest.fixture(scope="module")
+def server(out_dir):
+    if chromium() is None:
+        pytest.skip("no chromium binary (apt-get install chromium); .ci/run installs it")
+    srv = ExplorerServer(load_scenario("vsofc-sc-is"), out_dir)
+    srv.warm_up()
+    srv.start()
+    yield srv
+    srv.stop()
+    assert srv._thread is None or not srv._thread.is_alive()
+
+
+@pytest.fixture(scope="module")
+def browser(server):
+    from playwright.sync_api import sync_playwright
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=chromium(), args=ARGS, headless=True)
+        try:
+            yield b
+        finally:
+            b.close()
+
+
+@pytest.fixture
+def page(browser, server):
+    pg = browser.new_page(viewport={"width": 1500, "height": 1100})
+    problems = []
+    pg.on("console", lambda m: problems.append(f"console {m.type}: {m.text}")
+          if m.type in ("error", "warning") else None)
+    pg.on("pageerror", lambda e: problems.append(f"page error: {e}"))
+    pg.goto(server.url, wait_until="load")
+    pg.wait_for_function(READY, timeout=60_000)
+    pg.problems = problems
+    yield pg
+    pg.close()
+
+
+def _seq(page) -> int:
+    return page.evaluate(RUN_INFO)["seq"]
+
+
+def _wait_run_after(page, seq, timeout=60_000):
+    page.wait_for_function(
+        f"() => JSON.parse(Bokeh.documents[0].get_model_by_name('run_info').tags[0]).seq > {seq}",
+        timeout=timeout)
+    return page.evaluate(RUN_INFO)
+
+
+def _status(page) -> str:
+    return model_text(page, "status")
+
+
+def test_moving_a_slider_redraws_and_updates_the_metrics(page):
+    before = source_data(page, "B.angle")
+    metrics0 = model_text(page, "metrics")
+    info0 = page.evaluate(RUN_INFO)
+    assert info0["seq"] == 1 and len(before["x"]) > 100
+    # a real key press on the slider's handle (keyboard support of the slider)
+    handle = page.locator(".fs-s-vsofc-lam .noUi-handle")
+    handle.focus()
+    for _ in range(5):
+        page.keyboard.press("ArrowRight")
+    page.wait_for_function(
+        "() => { const d = JSON.parse(Bokeh.documents[0].get_model_by_name('run_info')"
+        ".tags[0]).design; return d['vsofc.lam'] > 0.65 }", timeout=60_000)
+    info = page.evaluate(RUN_INFO)
+    lam = info["design"]["vsofc.lam"]
+    assert lam > info0["design"]["vsofc.lam"]
+    after = source_data(page, "B.angle")
+    metrics1 = model_text(page, "metrics")
+    # truth: the server's own run of that design, from the library
+    from flexslew.explore import ExplorerState
+    st = ExplorerState(load_scenario("vsofc-sc-is"))
+    d = st.initial_design()
+    d["vsofc.lam"] = lam
+    want = st.run(d).metrics
+    for k, v in want.items():
+        got = info["metrics"][k]
+        assert (got is None and math.isnan(v)) or got == v, k
+    assert metrics1 != metrics0
+    assert f"{want['settling_time_s']:.6g}" in metrics1
+    # the plotted data changed
+    assert not np.array_equal(np.asarray(after["theta"]), np.asarray(before["theta"]))
+    # the typed field follows the slider
+    assert float(page.locator(".fs-t-vsofc-lam input").input_value()) == lam
+    assert page.problems == [], page.problems
+
+
+def _theta(page):
+    return np.asarray(source_data(page, "B.angle")["theta"])
+
+
+def test_plotted_data_changes_and_keeps_the_peaks(page, server):
+    theta0 = _theta(page)
+    seq = _seq(page)
+    page.evaluate("() => { Bokeh.documents[0].get_model_by_name('target_deg').value = 30 }")
+    info = _wait_run_after(page, seq)
+    assert info["design"]["target_deg"] == 30
+    theta1 = _theta(page)
+    # truth: the slew now ends near 30 deg instead of 60 deg (the plotted series itself)
+    assert abs(theta0[-1] - 60) < 1 and abs(theta1[-1] - 30) < 1
+    # and the plotted series holds the run's exact peak (min/max decimation keeps it)
+    st = server.state
+    d = st.initial_design()
+    d["target_deg"] = 30.0
+    r = st.run(d).result
+    assert np.max(theta1) == np.max(np.degrees(r.theta))
+    assert np.min(theta1) == np.min(np.degrees(r.theta))
+    assert page.problems == [], page.problems
+
+
+def test_bad_typed_values_give_a_message_not_a_traceback(page):
+    seq = _seq(page)
+    field = page.locator(".fs-t-vsofc-lam input")
+    for text, why in [("abc", "must be a real number"), ("-1", "controller"),
+                      ("__import__('os').system('x')", "must be a real number")]:
+        field.fill(text)
+        field.press("Enter")
+        page.wait_for_function("(w) => Bokeh.documents[0].get_model_by_name('status').text"
+                               ".includes(w)", arg=why, timeout=30_000)
+        status = _status(page)
+        assert "not applied" in status and "Traceback" not in status
+    t = page.locator(".fs-t-torque-limit-Nm input")
+    t.fill("0")
+    t.press("Enter")
+    page.wait_for_function("() => Bokeh.documents[0].get_model_by_name('status').text"
+                           ".includes('actuator.torque_limit_Nm')", timeout=30_000)
+    assert _seq(page) == seq                  # nothing was simulated
+    # a valid value beyond the slider's range widens the range and runs
+    field.fill("3.5")
+    field.press("Enter")
+    info = _wait_run_after(page, seq)
+    assert info["design"]["vsofc.lam"] == 3.5
+    assert page.evaluate("() => Bokeh.documents[0].get_model_by_name('vsofc.lam').end") >= 3.5
+    assert page.problems == [], page.problems
+
+
+def test_saved_scenario_reproduces_the_page(page, out_dir):
+    seq = _seq(page)
+    page.evaluate("() => { Bokeh.documents[0].get_model_by_name('freq_err_1').value = 15 }")
+    info = _wait_run_after(page, seq)
+    name = page.locator(".bk-input-group:has-text('scenario file name') input")
+    name.fill("../../outside/my design")
+    page.locator("button:has-text('save as scenario TOML')").click()
+    page.wait_for_function("() => Bokeh.documents[0].get_model_by_name('save_msg').tags.length"
+                           " > 0", timeout=30_000)
+    path = page.evaluate("() => Bokeh.documents[0].get_model_by_name('save_msg').tags[0]")
+    assert path == str(out_dir / "outside-my-design.toml")
+    # truth: `flexslew simulate FILE --json` (the command line) gives the page's metrics
+    from typer.testing import CliRunner
+
+    from flexslew.cli import app
+    res = CliRunner().invoke(app, ["simulate", path, "--json"])
+    assert res.exit_code == 0, res.output
+    cli = json.loads(res.stdout)
+    for k, v in info["metrics"].items():
+        assert cli[k] == v, k                   # both JSON of the same float: exact
+    shown = model_text(page, "metrics")
+    for k, v in cli.items():                  # the table shows 6 significant digits
+        if v is not None:
+            assert f'data-key="{k}">{v:.6g}<' in shown, k
+    assert page.problems == [], page.problems
+
+
+def test_pin_and_campaign(page):
+    assert len(source_data(page, "A.angle")["x"]) == 0
+    page.locator("button:has-text('pin current as A')").click()
+    page.wait_for_function("() => { const d = Bokeh.documents[0].get_model_by_name('A.angle')"
+                           ".data; return (d instanceof Map ? d.get('theta') : d.theta).length"
+                           " > 0 }", timeout=30_000)
+    info = page.evaluate(RUN_INFO)
+    v = info["metrics"]["settling_time_s"]
+    cell = f'class="a" data-key="settling_time_s">{v:.6g}<'       # A = the current run
+    page.wait_for_function("(c) => Bokeh.documents[0].get_model_by_name('metrics').text"
+                           ".includes(c)", arg=cell, timeout=30_000)
+    page.locator("button:has-text('clear A')").click()
+    page.wait_for_function("(c) => !Bokeh.documents[0].get_model_by_name('metrics').text"
+                           ".includes(c)", arg=cell, timeout=30_000)
+    page.wait_for_function("() => { const d = Bokeh.documents[0].get_model_by_name('A.angle')"
+                           ".data; return (d instanceof Map ? d.get('theta') : d.theta).length"
+                           " == 0 }", timeout=30_000)
+    samples = page.locator(".bk-input-group:has-text('samples') input")
+    samples.fill("lots")
+    page.locator("button:has-text('run a small campaign')").click()
+    page.wait_for_function("() => Bokeh.documents[0].get_model_by_name('campaign_msg').text"
+                           ".includes('not run')", timeout=30_000)
+    samples.fill("8")
+    page.locator("button:has-text('run a small campaign')").click()
+    page.wait_for_function("() => Bokeh.documents[0].get_model_by_name('campaign_msg').text"
+                           ".includes('pass rate')", timeout=120_000)
+    res = json.loads(page.evaluate(
+        "() => Bokeh.documents[0].get_model_by_name('campaign_msg').tags[0]"))
+    assert res["samples"] == 8 and 0 <= res["passed"] <= 8
+    text = model_text(page, "campaign_msg")
+    assert f"({res['passed']}/8;" in text and f"{100 * res['pass_rate']:.1f} %" in text
+    assert page.problems == [], page.problems
