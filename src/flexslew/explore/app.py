@@ -34,6 +34,8 @@ FRAME_HEIGHT = 190
 #: Floor of the log-scale energy plot, relative to the run's peak (E = 0 before the slew).
 ENERGY_RANGE = 1e-9
 SENS_POINTS = 1200
+#: Canvas: WebGL in a browser without a GPU (software rendering) drew 3x slower here.
+OUTPUT_BACKEND = "canvas"
 MODE_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
                "#7f7f7f", "#bcbd22", "#17becf")
 A_COLOR = "#999999"
@@ -173,7 +175,7 @@ class ExplorerSession:
         def fig(title, y_label, **kw):
             f = figure(title=title, frame_width=FRAME_WIDTH, frame_height=FRAME_HEIGHT,
                        tools="xpan,xwheel_zoom,box_zoom,reset,save", toolbar_location="right",
-                       output_backend="canvas", **kw)
+                       output_backend=OUTPUT_BACKEND, **kw)
             f.yaxis.axis_label = y_label
             return f
 

@@ -58,31 +58,36 @@ async ([name, value, timeout_ms]) => {
 }
 """
 
-#: JS: set ``name`` to each of ``values`` ``gap_ms`` apart (a drag); milliseconds from the last
-#: change until its run is drawn, and the run numbers before and after.
+#: JS: set ``name`` to each of ``values`` ``gap_ms`` apart (a drag); returns the milliseconds
+#: from the last change until its run is drawn, and the number of runs drawn meanwhile (with
+#: coalescing, fewer than the values).
 DRAG_AND_WAIT = """
 async ([name, values, gap_ms, timeout_ms]) => {
   const doc = Bokeh.documents[0];
   const info = doc.get_model_by_name('run_info');
   const widget = doc.get_model_by_name(name);
   const last = values[values.length - 1];
-  const seq0 = JSON.parse(info.tags[0]).seq;
   const shows = () => JSON.parse(info.tags[0]).design[name] === last;
+  let runs = 0;
   let t_last = null;
-  const drawn = new Promise((resolve, reject) => {
-    const timer = setTimeout(() => reject(new Error('drag not drawn')), timeout_ms);
-    info.properties.tags.change.connect(() => {
-      if (t_last !== null && shows()) { clearTimeout(timer); resolve(); }
-    });
+  let resolve_drawn = null;
+  const drawn = new Promise((resolve) => { resolve_drawn = resolve; });
+  info.properties.tags.change.connect(() => {
+    runs += 1;
+    if (t_last !== null && shows()) resolve_drawn();
   });
   for (const v of values) {
     widget.value = v;
     await new Promise(r => setTimeout(r, gap_ms));
   }
   t_last = performance.now() - gap_ms;
-  if (shows()) {} else { await drawn; }
+  if (!shows()) {
+    const timer = new Promise((_, reject) =>
+      setTimeout(() => reject(new Error('drag not drawn')), timeout_ms));
+    await Promise.race([drawn, timer]);
+  }
   await new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)));
-  return [performance.now() - t_last, seq0, JSON.parse(info.tags[0]).seq];
+  return [performance.now() - t_last, runs];
 }
 """
 

@@ -16,7 +16,7 @@ import weakref
 from functools import partial
 from pathlib import Path
 
-from ..errors import FlexslewError, OutputError
+from ..errors import FlexslewError
 
 __all__ = ["ExplorerServer", "is_loopback"]
 
@@ -91,7 +91,7 @@ class ExplorerServer:
             sockets = bind_sockets(self.requested_port, address=self.host,
                                    family=socket.AF_UNSPEC)
         except OSError as exc:
-            raise OutputError(f"--host {self.host} --port {self.requested_port}: cannot listen "
+            raise FlexslewError(f"--host {self.host} --port {self.requested_port}: cannot listen "
                               f"there: {exc.strerror or exc}; choose another --port (0: a free "
                               f"one) or a local --host") from None
         self.port = sockets[0].getsockname()[1]
