@@ -220,3 +220,23 @@ def test_pin_and_campaign(page):
     text = model_text(page, "campaign_msg")
     assert f"({res['passed']}/8;" in text and f"{100 * res['pass_rate']:.1f} %" in text
     assert page.problems == [], page.problems
+
+
+def test_zooming_in_redraws_the_window_at_full_resolution(page, server):
+    full = source_data(page, "B.angle")
+    assert len(full["x"]) <= 4 * 2 * 520 + 2            # decimated: not the 60 001 samples
+    page.evaluate("() => { const r = Bokeh.documents[0].get_model_by_name('x_range');"
+                  " r.setv({start: 10, end: 12}) }")
+    page.wait_for_function(
+        "() => { const d = Bokeh.documents[0].get_model_by_name('B.angle').data;"
+        " const x = d instanceof Map ? d.get('x') : d.x; return x[0] > 9 && x[0] < 10 }",
+        timeout=30_000)
+    zoom = source_data(page, "B.angle")
+    # truth: 2 s at 1 kHz is 2001 samples, fewer than 4 per pixel column: every one of them,
+    # plus the neighbour on each side, equal to the run's own samples
+    r = server.state.initial_output().result
+    i = np.flatnonzero((r.t >= 10) & (r.t <= 12))
+    idx = np.r_[i[0] - 1, i, i[-1] + 1]
+    assert np.array_equal(np.asarray(zoom["x"]), r.t[idx])
+    assert np.array_equal(np.asarray(zoom["theta"]), np.degrees(r.theta)[idx])
+    assert page.problems == [], page.problems
