@@ -86,14 +86,17 @@ def test_moving_a_slider_redraws_and_updates_the_metrics(page):
     handle.focus()
     for _ in range(5):
         page.keyboard.press("ArrowRight")
+    # the slider's own value after the presses; wait for the run of that value (runs of
+    # intermediate values may be drawn before it, or dropped by the coalescing)
+    lam = page.evaluate("() => Bokeh.documents[0].get_model_by_name('vsofc.lam').value")
     page.wait_for_function(
-        "() => { const d = JSON.parse(Bokeh.documents[0].get_model_by_name('run_info')"
-        ".tags[0]).design; return d['vsofc.lam'] > 0.65 }", timeout=60_000)
+        "(v) => JSON.parse(Bokeh.documents[0].get_model_by_name('run_info').tags[0])"
+        ".design['vsofc.lam'] === v", arg=lam, timeout=60_000)
     info = page.evaluate(RUN_INFO)
-    lam = info["design"]["vsofc.lam"]
     assert lam > info0["design"]["vsofc.lam"]
     after = source_data(page, "B.angle")
     metrics1 = model_text(page, "metrics")
+    assert page.evaluate(RUN_INFO)["seq"] == info["seq"]     # nothing newer arrived meanwhile
     # truth: the server's own run of that design, from the library
     from flexslew.explore import ExplorerState
     st = ExplorerState(load_scenario("vsofc-sc-is"))

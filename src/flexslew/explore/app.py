@@ -181,7 +181,7 @@ class ExplorerSession:
 
         n = st.n_modes
         empty = {"angle": ("theta", "theta_ref"), "torque": ("command", "applied"),
-                 "q": tuple(f"q{i + 1}" for i in range(n)), "energy": ("y",), "sens": ("y",)}
+                 **{f"q{i + 1}": ("y",) for i in range(n)}, "energy": ("y",), "sens": ("y",)}
         self.sources = {}
         for ab in ("A", "B"):
             for key, ys in empty.items():
@@ -211,9 +211,9 @@ class ExplorerSession:
                 legend_label="command")
         f2.line("x", "applied", source=S["B.torque"], color="#1f77b4", legend_label="applied")
         for i in range(n):
-            f3.line("x", f"q{i + 1}", source=S["A.q"], color=A_COLOR, line_width=0.8)
+            f3.line("x", "y", source=S[f"A.q{i + 1}"], color=A_COLOR, line_width=0.8)
         for i in range(n):
-            f3.line("x", f"q{i + 1}", source=S["B.q"], color=MODE_COLORS[i % 10],
+            f3.line("x", "y", source=S[f"B.q{i + 1}"], color=MODE_COLORS[i % 10],
                     legend_label=f"q{i + 1}")
         f4.line("x", "y", source=S["A.energy"], legend_label="A", **kwA)
         f4.line("x", "y", source=S["B.energy"], color="#1f77b4", legend_label="B")
@@ -263,14 +263,18 @@ class ExplorerSession:
             row(self.w_save_name, column(Div(text="&nbsp;"), b_save)), self.save_msg,
             row(self.w_samples, column(Div(text="&nbsp;"), self.b_campaign)), self.campaign_msg,
         )
-        out_col = column(
-            Div(text=f"<b>flexslew explore</b>: {html.escape(st.base.name or 'scenario')} "
-                     f"&mdash; {html.escape(st.base.description)}", width=1050,
-                stylesheets=[sheet]),
-            self.status,
-            row(f1, f2), row(f3, f4), row(f5, self.metrics),
-            actions)
-        self.doc.add_root(row(controls, out_col))
+        header = Div(text=f"<b>flexslew explore</b>: {html.escape(st.base.name or 'scenario')} "
+                          f"&mdash; {html.escape(st.base.description)}", width=1050,
+                     stylesheets=[sheet])
+        # separate roots, placed by the page template: a change that makes one of them lay
+        # itself out again (a plot whose axis labels grew, a new text) leaves the others be
+        roots = {"controls": controls, "header": column(header, self.status),
+                 "plots_1": row(f1, f2), "plots_2": row(f3, f4), "plots_3": f5,
+                 "panel": column(self.metrics, actions)}
+        for name, model in roots.items():
+            model.name = f"root_{name}"
+            self.doc.add_root(model)
+        self.doc.template = _page_template()
         self.doc.add_root(self.run_info)
         self.doc.title = f"flexslew explore: {st.base.name}"
         self.doc.on_session_destroyed(lambda ctx: self.close())
@@ -355,12 +359,15 @@ class ExplorerSession:
 
         e = np.asarray(r.energy, dtype=float)
         top = float(np.nanmax(e)) if e.size and np.isfinite(e).any() else 1.0
-        q = {f"q{i + 1}": r.q[:, i] for i in range(r.q.shape[1])}
-        return {"angle": table(theta=np.degrees(r.theta), theta_ref=np.degrees(r.theta_ref)),
-                "torque": table(command=r.torque_command, applied=r.torque),
-                "q": table(**q),
-                "energy": table(y=np.maximum(e, max(top * ENERGY_RANGE, 1e-300))),
-                "sens": self._sensitivity(out)}
+        d = {"angle": table(theta=np.degrees(r.theta), theta_ref=np.degrees(r.theta_ref)),
+             "torque": table(command=r.torque_command, applied=r.torque)}
+        # one table per mode: a shared one would carry the union of five modes' extremes
+        # into each of five lines (5x the points the browser maps)
+        for i in range(r.q.shape[1]):
+            d[f"q{i + 1}"] = table(y=r.q[:, i])
+        d["energy"] = table(y=np.maximum(e, max(top * ENERGY_RANGE, 1e-300)))
+        d["sens"] = self._sensitivity(out)
+        return d
 
     def _sensitivity(self, out) -> dict:
         from ..shaping import sensitivity
@@ -550,6 +557,30 @@ class ExplorerSession:
         self._closed = True
         self.runner.close(timeout=2.0)
         self.redraw.close(timeout=2.0)
+
+
+_TEMPLATE = """{% extends base %}
+{% block contents %}
+<div style="display: flex; flex-direction: row; gap: 8px;">
+  <div>{{ embed(roots.root_controls) }}</div>
+  <div>
+    {{ embed(roots.root_header) }}
+    {{ embed(roots.root_plots_1) }}
+    {{ embed(roots.root_plots_2) }}
+    <div style="display: flex; flex-direction: row; gap: 8px;">
+      <div>{{ embed(roots.root_plots_3) }}</div>
+      <div>{{ embed(roots.root_panel) }}</div>
+    </div>
+  </div>
+</div>
+<div style="display: none;">{{ embed(roots.run_info) }}</div>
+{% endblock %}
+"""
+
+
+def _page_template():
+    from jinja2 import Template
+    return Template(_TEMPLATE)
 
 
 def _css_name(prefix, name) -> str:
