@@ -407,3 +407,60 @@ def test_command_serves_on_a_free_loopback_port(tmp_path):
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait(timeout=15)
+
+
+# --------------------------------------------------------------------------------------------
+# fuzz: whatever is typed into whichever field, the answer is a value or a FlexslewError
+# --------------------------------------------------------------------------------------------
+_EXPLORE_STATE = None
+
+
+def _fuzz_state():
+    global _EXPLORE_STATE
+    if _EXPLORE_STATE is None:
+        _EXPLORE_STATE = ExplorerState(load_scenario("vsofc-sc-is"))
+    return _EXPLORE_STATE
+
+
+_NAMES = [p.name for p in ExplorerState(load_scenario("vsofc-sc-is")).params]
+typed = st.one_of(
+    st.text(max_size=30),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.sampled_from(["1e308", "-1e308", "1e-320", "0", "-0.0", "1_000", "0x10", "  2 ",
+                     "inf", "-inf", "NaN", "1e999", "١٢", "True", "None", "[]", "{}"]),
+    st.integers(-10**30, 10**30).map(str))
+
+
+@settings(max_examples=120, deadline=None)
+@given(name=st.sampled_from(_NAMES), text=typed)
+def test_fuzz_typed_values_give_a_value_or_a_message(name, text):
+    st_ = _fuzz_state()
+    try:
+        v = st_.parse_value(name, text)
+    except FlexslewError as exc:
+        assert name in str(exc)
+        return
+    assert math.isfinite(v)
+    d = st_.initial_design()
+    d[name] = v
+    try:
+        sc, _ = st_.scenario_for(d)
+    except FlexslewError:
+        return
+    assert sc.to_data() is not None
+
+
+@settings(max_examples=40, deadline=None)
+@given(name=st.sampled_from(_NAMES),
+       v=st.one_of(st.floats(-1e6, 1e6), st.sampled_from([0.0, 1e-9, 1e9, -1e-9, 99.9, -99.9])))
+def test_fuzz_runs_give_a_result_or_a_message(name, v):
+    # a design the loader accepts runs to a result, or fails with a FlexslewError (the page
+    # shows either), never another exception
+    st_ = _fuzz_state()
+    d = st_.initial_design()
+    d[name] = float(v)
+    try:
+        out = st_.run(d)
+    except FlexslewError:
+        return
+    assert set(out.metrics) == set(st_.initial_output().metrics)

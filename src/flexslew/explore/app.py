@@ -2,7 +2,7 @@
 
 Every control's ``on_change`` only records the new value and hands the whole design to a
 :class:`~flexslew.explore.coalesce.Coalescer`; its worker simulates the newest design, decimates
-the series for the plots' pixel width (:func:`~flexslew.explore.decimate.minmax_decimate`) and
+the series for the plots' pixel width (:func:`~flexslew.explore.decimate.minmax_indices`) and
 schedules one batched document update on the server's event loop. Values typed into a field are
 parsed as numbers and validated by the scenario loader before they touch the design; an invalid
 one gives a message on the page and changes nothing. Nothing the page sends is evaluated.
@@ -306,6 +306,11 @@ class ExplorerSession:
         except FlexslewError as exc:
             self.status.text = _msg(f"not applied: {exc}", "error")
             return
+        except Exception as exc:                    # a bug: say so on the page, log it
+            log.error("explore: checking %s = %r failed", name, new, exc_info=exc)
+            self.status.text = _msg(f"not applied: internal error ({type(exc).__name__}): "
+                                    f"{exc}", "error")
+            return
         s = self.sliders[name]
         self._syncing = True
         try:
@@ -499,6 +504,11 @@ class ExplorerSession:
                                    header=_save_header(self.state, out, seq))
         except FlexslewError as exc:
             self.save_msg.text = _msg(f"not saved: {exc}", "error")
+            return
+        except Exception as exc:
+            log.error("explore: saving failed", exc_info=exc)
+            self.save_msg.text = _msg(f"not saved: internal error ({type(exc).__name__}): "
+                                      f"{exc}", "error")
             return
         self.save_msg.tags = [str(path)]
         self.save_msg.text = _msg(f"saved {path} (the design of run {seq}); "
