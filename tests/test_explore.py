@@ -133,14 +133,18 @@ def test_coalescer_runs_the_latest_value_and_drops_the_stale_ones():
 
     c = Coalescer(fn, lambda seq, v, r, e: done.append((seq, v, r, e)))
     try:
+        t0 = time.monotonic()
         for i in range(200):
             c.submit(i)
             time.sleep(0.0005)
+        elapsed = time.monotonic() - t0
         assert c.wait_idle(10.0)
     finally:
         c.close()
     assert calls[-1] == 199 and done[-1][1:] == (199, 398, None)
-    assert len(calls) < 40                      # 200 submits in ~0.1-0.3 s, 30 ms per run
+    # at most one run per 30 ms while submitting, plus the one pending at the end (a queue
+    # would make all 200, whatever the machine's speed)
+    assert len(calls) <= elapsed / 0.03 + 2 and len(calls) < 200
     assert c.submitted == 200 and c.runs == len(calls) and c.dropped == 200 - len(calls)
     seqs = [d[0] for d in done]
     assert seqs == sorted(seqs) and seqs[-1] == 200
@@ -251,6 +255,8 @@ def test_other_controller_and_registry(state, monkeypatch):
     ({"shaper": "zv", "shaper_modes": ()}, "choose at least one mode"),
     ({"shaper": "zv", "shaper_modes": (9,)}, "choose at least one mode of 1..5"),
     ({"no_such": 1.0}, "no such control"),
+    ({"freq_err_1": 1e300}, "freq_err_1) = 1e+300 %: must be in (-100, 1000]"),
+    ({"freq_err_3": -100.0}, "freq_err_3) = -100 %"),
 ])
 def test_bad_designs_are_scenario_errors(state, change, where):
     d = state.initial_design()
@@ -450,9 +456,11 @@ def test_fuzz_typed_values_give_a_value_or_a_message(name, text):
     assert sc.to_data() is not None
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(name=st.sampled_from(_NAMES),
-       v=st.one_of(st.floats(-1e6, 1e6), st.sampled_from([0.0, 1e-9, 1e9, -1e-9, 99.9, -99.9])))
+       v=st.one_of(st.floats(-1e6, 1e6), st.floats(allow_nan=False, allow_infinity=False),
+                   st.sampled_from([0.0, 1e-9, 1e9, -1e-9, 99.9, -99.9, 1e300, -1e300,
+                                    1000.0, 1000.1])))
 def test_fuzz_runs_give_a_result_or_a_message(name, v):
     # a design the loader accepts runs to a result, or fails with a FlexslewError (the page
     # shows either), never another exception

@@ -54,6 +54,11 @@ def _shaper_choices() -> tuple:
 SHAPER_CHOICES = _shaper_choices()
 
 
+#: Largest frequency error a control accepts, % (a true mode 11x its nominal frequency; beyond
+#: that the library's plant is not checked against overflow).
+MAX_FREQ_ERROR_PCT = 1000.0
+
+
 @dataclass(frozen=True)
 class Param:
     """A numeric control: its name, the scenario key it sets, its slider range."""
@@ -366,7 +371,13 @@ class ExplorerState:
             scales = self._base_scales()
             for i in range(self.n_modes):
                 if f"freq_err_{i + 1}" in changed:
-                    scales[i] = 1.0 + float(design[f"freq_err_{i + 1}"]) / 100.0
+                    e = float(design[f"freq_err_{i + 1}"])
+                    if not -100.0 < e <= MAX_FREQ_ERROR_PCT:
+                        raise ScenarioError(
+                            f"frequency error, mode {i + 1} (freq_err_{i + 1}) = {e:g} %: must "
+                            f"be in (-100, {MAX_FREQ_ERROR_PCT:g}] % (the true frequency is "
+                            f"nominal x (1 + error/100), positive); type e.g. -20 or 15")
+                    scales[i] = 1.0 + e / 100.0
             data["uncertainty"]["frequency_scale"] = scales
         kind = design["controller"]
         if kind not in self.kinds:
