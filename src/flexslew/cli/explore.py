@@ -15,7 +15,7 @@ def register(app: typer.Typer) -> None:
 
 
 def explore(
-    scenario: str = typer.Argument(DEFAULT_SCENARIO, metavar="[SCENARIO]",
+    scenario: str = typer.Argument(DEFAULT_SCENARIO, metavar="SCENARIO",
                                    help="A shipped scenario name or a .toml path: the initial "
                                         f"values of every control (default {DEFAULT_SCENARIO})."),
     port: int = typer.Option(0, "--port", help="TCP port (0: a free one, printed)."),
