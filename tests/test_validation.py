@@ -243,7 +243,9 @@ def test_validators_refuse_lookalikes():
     for bad in (1, "true", None):
         with pytest.raises(FlexslewError, match="b"):
             as_bool("b", bad)
-    assert as_int("n", 3.0) == 3 and as_float("x", "2.5") == 2.5
+    with pytest.raises(FlexslewError, match="not text"):
+        as_float("x", "2.5")                    # VSOFC(lam="0.6") is a caller's mistake
+    assert as_int("n", 3.0) == 3 and as_float("x", "2.5", text=True) == 2.5   # text formats
 
 
 @pytest.mark.parametrize("call, name", [

@@ -9,10 +9,17 @@ from .errors import FlexslewError
 
 
 def as_float(name: str, value, *, error=FlexslewError, positive=False, nonnegative=False,
-             hint: str = "") -> float:
-    """Return ``value`` as a finite float, or raise ``error`` naming ``name``."""
+             hint: str = "", text: bool = False) -> float:
+    """Return ``value`` as a finite float, or raise ``error`` naming ``name``.
+
+    Text is refused (``VSOFC(lam="0.6")`` is a caller's mistake, not a number) unless ``text``
+    is True, for the parsers of text formats (``parse("zv:3.161")``).
+    """
     if isinstance(value, (bool, np.bool_)):
         raise error(f"{name} = {value!r}: must be a real number, not a boolean{_hint(hint)}")
+    if isinstance(value, str) and not text:
+        raise error(f"{name} = {_short(value)}: must be a real number, not text (a string); "
+                    f"pass a number{_hint(hint)}")
     if isinstance(value, (bytes, bytearray, complex, np.complexfloating)) or (
             isinstance(value, np.ndarray) and value.ndim):
         raise error(f"{name} = {_short(value)}: must be a real number{_hint(hint)}")

@@ -305,7 +305,7 @@ class ExplorerState:
         if isinstance(s, str) and not s:
             raise ScenarioError(f"{label} = '': empty; type a number"
                                 + (f" in {p.unit}" if p.unit else ""))
-        return as_float(label, s, error=ScenarioError,
+        return as_float(label, s, error=ScenarioError, text=True,
                         hint=f"type a number{' in ' + p.unit if p.unit else ''}, e.g. "
                              f"{self._param_value0(p):g}")
 

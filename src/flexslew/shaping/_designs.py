@@ -500,9 +500,9 @@ def _parse_one(spec: str, vtol) -> Shaper:
         hint = f"did you mean {_ALIASES.get(near[0], near[0])!r}? " if near else ""
         raise ShaperError(f"shaper spec {spec!r}: unknown type {parts[0]!r}; {hint}"
                           f"known types: {', '.join(names)}")
-    omega = as_float(f"OMEGA in {spec!r}", parts[1], error=ShaperError, positive=True,
+    omega = as_float(f"OMEGA in {spec!r}", parts[1], error=ShaperError, positive=True, text=True,
                      hint="give the mode frequency in rad/s")
-    zeta = as_float(f"ZETA in {spec!r}", parts[2], error=ShaperError,
+    zeta = as_float(f"ZETA in {spec!r}", parts[2], error=ShaperError, text=True,
                     hint="give the damping ratio, e.g. 0.004") if len(parts) == 3 else 0.0
     if m:
         return zvdn(omega, zeta, int(m.group(1)))
