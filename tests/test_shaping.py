@@ -207,6 +207,45 @@ def test_ei_constraint_residuals_are_tiny():
         assert np.max(np.abs(_ei_equations(x, kind, z, 0.05))) < 1e-11
 
 
+@pytest.mark.parametrize("kind,zeta,vtol", [
+    ("ei3", 0.08, 0.05),    # was a double null at r = 1.316 and a side "hump" at 1.114
+    ("ei3", 0.13, 0.001), ("ei3", 0.08, 0.0072), ("ei3", 0.14, 0.0518), ("ei3", 0.15, 0.1),
+    ("ei", 0.3, 0.2), ("ei2", 0.15, 0.2), ("ei", 0.0, 1e-5), ("ei2", 0.15, 1e-5),
+    ("ei3", 0.15, 1e-5)])
+def test_ei_family_proper_where_it_was_degenerate(kind, zeta, vtol):
+    # (zeta, vtol) where the former solver (one jump from the undamped closed form to zeta)
+    # accepted a wrong root of the same equations, plus the corners of the supported range
+    from ei_shape import ei_defects
+    s = SHAPERS[kind](1.0, zeta, vtol)
+    assert ei_defects(s, kind, zeta, vtol) == []
+    Td = 2 * math.pi / math.sqrt(1 - zeta * zeta)
+    assert 0.95 <= s.duration / (SHAPERS[kind].periods * Td) <= 1 + 1e-9
+
+
+def test_ei_shape_check_rejects_the_degenerate_root():
+    # the predicate itself fails on the degenerate ei3 root the former solver returned at
+    # zeta = 0.08 (a root of the same equations: nulls 3 and 4 merged at r = 1.3159)
+    from ei_shape import ei_defects
+    from scipy.optimize import root
+    from flexslew.shaping._designs import _ei_equations, _ei_start, _ei_unpack
+    x = root(_ei_equations, _ei_start("ei3", 0.05), args=("ei3", 0.08, 0.05), method="hybr",
+             options={"xtol": 1e-14}).x
+    assert np.max(np.abs(_ei_equations(x, "ei3", 0.08, 0.05))) < 1e-11
+    A, tau, f = _ei_unpack(x, 5)
+    bad = ei_defects(Shaper(tau, A / A.sum(), modes=[(1.0, 0.08)]), "ei3", 0.08, 0.05)
+    assert any("not a null" in b for b in bad)
+
+
+def test_ei_solution_independent_of_call_history():
+    # continuation runs along a fixed zeta grid, so the result depends on (zeta, vtol) only
+    from flexslew.shaping._designs import _ei_solve
+    _ei_solve.cache_clear()
+    a = ei3(1.0, 0.08)
+    _ei_solve.cache_clear()
+    ei3(1.0, 0.15), ei3(1.0, 0.031)
+    assert ei3(1.0, 0.08) == a
+
+
 def test_ei_limits_refused():
     with pytest.raises(ShaperError, match=r"zeta = 0.31.*\[0, 0.3\]"):
         ei(1.0, 0.31)
@@ -216,6 +255,11 @@ def test_ei_limits_refused():
         ei3(1.0, 0.0, 0.15)
     with pytest.raises(ShaperError, match=r"vtol = 5.0: must be in \(0, 1\)"):
         ei(1.0, 0.0, 5.0)
+    with pytest.raises(ShaperError, match=r"vtol = 1e-06: ei3 supports vtol in \[1e-05, 0.1\]"
+                                          r".*use zvddd"):
+        ei3(1.0, 0.05, 1e-6)
+    assert not SHAPERS["ei2"].supports(0.0, 1e-6) and SHAPERS["ei2"].supports(0.0, 1e-5)
+    assert SHAPERS["zvd"].supports(0.0, 1e-6)
 
 
 # ---------------------------------------------------------------- bad input

@@ -11,12 +11,19 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from ei_shape import ei_defects
 from flexslew.shaping import SHAPERS, Shaper, residual_phasor
 
 NAMES = sorted(SHAPERS)
 FAST = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 SLOW = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 VTOL = 0.05
+#: Duration / (periods * T_d) of the EI family's exact damped solutions. Measured over the
+#: supported (zeta, vtol) range (docs/make_ei_study.py, 403 designs per row, every one of the
+#: promised shape): ei 0.9653-1.0000, ei2 0.9725-1.0000, ei3 0.9694-1.0000; damping only ever
+#: shortens them. The bound takes 1.5 % of margin below the smallest, none above 1 (a
+#: degenerate ei3 root, two nulls merged, was 9.8 % LONGER: ei3(1, 0.08) gave 1.098).
+EI_RATIO = (0.95, 1.0 + 1e-9)
 
 omegas = st.floats(0.05, 300.0)
 
@@ -38,8 +45,8 @@ def _design(name, omega, zeta):
 @given(designs())
 def test_sequence_invariants(d):
     # amplitudes sum to 1, non-negative for positive rows, times sorted from 0, impulse count
-    # and duration as the table says (duration within 5 % of periods * T_d: the EI family's
-    # exact damped solutions are slightly shorter)
+    # and duration as the table says: exactly periods * T_d for the closed forms, within
+    # EI_RATIO of it for the EI family (their exact damped solutions are slightly shorter)
     name, omega, zeta = d
     row = SHAPERS[name]
     s = _design(name, omega, zeta)
@@ -49,8 +56,38 @@ def test_sequence_invariants(d):
     assert s.times[0] == 0.0 and np.all(np.diff(s.times) > 0)
     assert s.n_impulses == row.impulses
     Td = 2 * math.pi / (omega * math.sqrt(1 - zeta * zeta))
-    assert abs(s.duration / (row.periods * Td) - 1) < 0.05
+    ratio = s.duration / (row.periods * Td)
+    if row.uses_vtol:
+        assert EI_RATIO[0] <= ratio <= EI_RATIO[1]
+    else:
+        assert abs(ratio - 1) < 1e-12
     assert s.modes == ((omega, zeta),)
+
+
+EI_NAMES = [n for n in NAMES if SHAPERS[n].uses_vtol]
+
+
+@st.composite
+def ei_designs(draw):
+    """(name, zeta, vtol) of an EI row anywhere in its supported range (vtol log-uniform)."""
+    name = draw(st.sampled_from(EI_NAMES))
+    d = SHAPERS[name]
+    zeta = draw(st.floats(0.0, d.zeta_range[1]))
+    vtol = 10 ** draw(st.floats(math.log10(d.vtol_min), math.log10(d.vtol_max)))
+    return name, zeta, min(max(vtol, d.vtol_min), d.vtol_max)
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(ei_designs())
+def test_ei_family_has_promised_shape(d):
+    # humps at vtol, exact nulls between and outside them, the middle hump (null for ei2) at
+    # the design frequency, positive amplitudes (tests/ei_shape.py, from the sensitivity curve
+    # alone), and the measured duration bound
+    name, zeta, vtol = d
+    s = SHAPERS[name](1.0, zeta, vtol)
+    assert ei_defects(s, name, zeta, vtol) == []
+    Td = 2 * math.pi / math.sqrt(1 - zeta * zeta)
+    assert EI_RATIO[0] <= s.duration / (SHAPERS[name].periods * Td) <= EI_RATIO[1]
 
 
 @FAST

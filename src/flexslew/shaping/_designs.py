@@ -192,6 +192,11 @@ def mzv(omega, zeta=0.0) -> Shaper:
 #: are the maxima of V between its outer nulls (see docs/shaping.md).
 _EI_LIMITS = {"ei": (0.30, 0.20), "ei2": (0.15, 0.20), "ei3": (0.15, 0.10)}
 _EI_N = {"ei": 3, "ei2": 4, "ei3": 5}
+#: Smallest supported vtol of the EI family. As vtol -> 0 the humps and nulls merge into the
+#: multiple zero of ZV-D^n (ei -> zvd, ei2 -> zvdd, ei3 -> zvddd) and the equations become
+#: singular; proper solutions were found over the whole damping range down to vtol = 3.2e-6
+#: (not at 1e-6, docs/shaping.md), so 1e-5 is supported, with a margin of 3.
+_EI_VTOL_MIN = 1e-5
 
 
 def _ei_undamped(kind: str, v: float):
@@ -268,7 +273,24 @@ def _ei_start(kind, v):
     return np.concatenate([A, tau[1:], f])
 
 
+#: Order of the unknown feature frequencies (indices into ``f``, the design frequency as
+#: ``None``) from low to high: outer null, hump, null, ... The equations alone do not fix it —
+#: two nulls may merge, or a side hump slide past a null, and still satisfy every equation
+#: (ei3 at zeta = 0.08, vtol = 0.05 once did: a double null at 1.316 and a "hump" at 1.114
+#: with V = 0.0498 between it and the design hump).
+_EI_ORDER = {"ei": (0, None, 1), "ei2": (0, 2, None, 3, 1), "ei3": (0, 4, 1, None, 2, 5, 3)}
+#: Smallest accepted gap between adjacent features (ratio units).
+_EI_GAP = 1e-6
+#: Continuation step in zeta: solutions are carried along the grid k * _EI_DZ from the
+#: undamped closed form (halved on a rejected step).
+_EI_DZ = 0.01
+
+
 def _ei_accept(x, kind, zeta, v) -> bool:
+    """The solution has the promised shape: the equations hold, amplitudes are positive,
+    times ordered, and the features alternate null, hump, ..., null in frequency with the
+    design frequency in the middle; on a grid between the outer nulls V has exactly the
+    design's humps as maxima and never exceeds vtol."""
     N = _EI_N[kind]
     if not np.all(np.isfinite(x)):
         return False
@@ -277,44 +299,58 @@ def _ei_accept(x, kind, zeta, v) -> bool:
         return False
     if np.any(A <= 0) or np.any(np.diff(tau) <= 1e-6):
         return False
-    nulls = f[:4] if kind == "ei3" else f[:2]
-    if not (np.min(nulls) < 1.0 < np.max(nulls)):
+    feats = np.array([1.0 if i is None else f[i] for i in _EI_ORDER[kind]])
+    if np.any(np.diff(feats) <= _EI_GAP) or feats[0] <= 0:
         return False
-    r = np.linspace(np.min(nulls), np.max(nulls), 4001)
-    return bool(np.max(np.abs(residual_phasor(tau, A, r, zeta))) <= v * (1 + 1e-6))
+    r = np.linspace(feats[0], feats[-1], 8001)
+    w = np.abs(residual_phasor(tau, A, r, zeta))
+    humps = np.count_nonzero((w[1:-1] > w[:-2]) & (w[1:-1] >= w[2:]))
+    return bool(humps == len(feats) // 2 and np.max(w) <= v * (1 + 1e-6))
 
 
-@functools.lru_cache(maxsize=512)
-def _ei_solve(kind: str, zeta: float, v: float) -> tuple:
-    """Solve the EI constraint equations at ``(zeta, vtol)`` by continuation from zeta = 0."""
+def _ei_root(x0, kind, z, v):
+    """One Newton-type solve from ``x0``; the solution if it is accepted, else None."""
     from scipy.optimize import root
 
-    def solve(x0, z):
-        with np.errstate(all="ignore"):  # trial iterates may leave the physical region
-            sol = root(_ei_equations, x0, args=(kind, z, v), method="hybr",
-                       options={"xtol": 1e-14})
-            return sol.x if _ei_accept(sol.x, kind, z, v) else None
+    with np.errstate(all="ignore"):  # trial iterates may leave the physical region
+        sol = root(_ei_equations, x0, args=(kind, z, v), method="hybr",
+                   options={"xtol": 1e-14})
+        return sol.x if _ei_accept(sol.x, kind, z, v) else None
 
-    try:
-        with np.errstate(all="ignore"):
-            x0 = _ei_start(kind, v)
-    except (ArithmeticError, IndexError, ValueError):
-        x0 = None
-    x = None if x0 is None or not np.all(np.isfinite(x0)) else solve(x0, 0.0)
-    z_done, step = 0.0, zeta
-    while x is not None and z_done < zeta:
+
+@functools.lru_cache(maxsize=2048)
+def _ei_solve(kind: str, zeta: float, v: float) -> tuple | None:
+    """The EI solution at ``(zeta, vtol)``, or None when none of the promised shape is found.
+
+    Continuation in zeta from the undamped closed form along the grid ``k * _EI_DZ``: the
+    solution at ``zeta`` starts from the one at the grid point below it (cached), so the
+    result depends on ``(kind, zeta, vtol)`` only, never on the call history. A rejected
+    step is split in halves down to 1e-4.
+    """
+    if zeta == 0.0:
+        try:
+            with np.errstate(all="ignore"):
+                x0 = _ei_start(kind, v)
+        except (ArithmeticError, IndexError, ValueError):
+            x0 = None
+        if x0 is None or not np.all(np.isfinite(x0)):
+            return None
+        x = _ei_root(x0, kind, 0.0, v)
+        return None if x is None else tuple(x)
+    k = max(math.floor(zeta / _EI_DZ - 1e-9), 0)     # the grid point strictly below zeta
+    base = _ei_solve(kind, k * _EI_DZ, v)
+    if base is None:
+        return None
+    x, z_done, step = np.array(base), k * _EI_DZ, zeta - k * _EI_DZ
+    while z_done < zeta:
         z_try = min(zeta, z_done + step)
-        y = solve(x, z_try)
+        y = _ei_root(x, kind, z_try, v)
         if y is None:
             step /= 2.0
             if step < 1e-4:
-                x = None
+                return None
             continue
-        x, z_done, step = y, z_try, min(2.0 * step, 0.05)
-    if x is None:
-        raise ShaperError(f"{kind}: the constraint equations did not converge at zeta = {zeta}, "
-                          f"vtol = {v}; try vtol near the default 0.05 (very small or large "
-                          f"tolerances are hardest), less damping, or a ZV-D^n shaper")
+        x, z_done = y, z_try
     return tuple(x)
 
 
@@ -322,10 +358,21 @@ def _ei_design(kind: str, omega, zeta, vtol) -> Shaper:
     omega, zeta = check_mode(omega, zeta)
     zmax, vmax = _EI_LIMITS[kind]
     v = _check_vtol(vtol, vmax)
+    if v < _EI_VTOL_MIN:
+        twin = {"ei": "zvd", "ei2": "zvdd", "ei3": "zvddd"}[kind]
+        raise ShaperError(f"vtol = {v:g}: {kind} supports vtol in [{_EI_VTOL_MIN:g}, {vmax:g}]; "
+                          f"at smaller tolerances it is {twin} to within vtol (its humps and "
+                          f"nulls merge into {twin}'s multiple zero), so use {twin}")
     if zeta > zmax:
         raise ShaperError(f"zeta = {zeta}: {kind} supports damping ratios in [0, {zmax}]; "
                           "use zvd/zvdd (any damping) for a heavily damped mode")
-    x = np.array(_ei_solve(kind, zeta, v))
+    sol = _ei_solve(kind, zeta, v)
+    if sol is None:
+        raise ShaperError(f"{kind}(zeta = {zeta}, vtol = {v}): no solution of the {kind} "
+                          "shape (humps at vtol with nulls between them, around the design "
+                          "frequency) was found; use vtol nearer the default 0.05, less damping, "
+                          "or a ZV-D^n shaper (zvd/zvdd/zvddd, exact for any damping)")
+    x = np.array(sol)
     A, tau, _ = _ei_unpack(x, _EI_N[kind])
     with np.errstate(all="ignore"):
         times = tau / omega
@@ -342,7 +389,7 @@ def ei(omega, zeta=0.0, vtol=DEFAULT_VTOL) -> Shaper:
     zeta : float, default: 0.0
         Damping ratio, supported range [0, 0.3].
     vtol : float, default: 0.05
-        Residual vibration allowed at the design frequency, supported range (0, 0.2].
+        Residual vibration allowed at the design frequency, supported range [1e-5, 0.2].
 
     Returns
     -------
@@ -372,7 +419,7 @@ def ei2(omega, zeta=0.0, vtol=DEFAULT_VTOL) -> Shaper:
     Constraints: unit sum; ``V = 0`` at the design frequency; two humps (``V = vtol``, zero
     slope) either side; two outer nulls. Undamped closed form ``X = (V^2 (sqrt(1-V^2)+1))^(1/3)``,
     ``A_1 = A_4 = (3X^2 + 2X + 3V^2) / (16X)``, ``A_2 = A_3 = 1/2 - A_1``, ``t_i = i T / 2``.
-    Supported: ``zeta`` in [0, 0.15], ``vtol`` in (0, 0.2].
+    Supported: ``zeta`` in [0, 0.15], ``vtol`` in [1e-5, 0.2].
 
     References
     ----------
@@ -391,7 +438,7 @@ def ei3(omega, zeta=0.0, vtol=DEFAULT_VTOL) -> Shaper:
     either side; four nulls between and outside them. Undamped closed form
     ``A_1 = A_5 = (1 + 3V + 2 sqrt(2V(V+1))) / 16``, ``A_2 = A_4 = (1 - V)/4``,
     ``A_3 = 1 - 2(A_1 + A_2)``, ``t_i = i T / 2``. Supported: ``zeta`` in [0, 0.15],
-    ``vtol`` in (0, 0.1].
+    ``vtol`` in [1e-5, 0.1].
 
     References
     ----------
@@ -428,6 +475,8 @@ class ShaperDef:
     vtol_max : float
         Largest supported ``vtol`` (1 when unused).
     reference : str
+    vtol_min : float, default: 0.0
+        Smallest supported ``vtol`` (the EI family: 1e-5).
     """
 
     name: str
@@ -440,6 +489,7 @@ class ShaperDef:
     uses_vtol: bool
     vtol_max: float
     reference: str
+    vtol_min: float = 0.0
 
     def __call__(self, omega, zeta=0.0, vtol=DEFAULT_VTOL) -> Shaper:
         """Design this shaper; ``vtol`` is passed on only to the designs that use it."""
@@ -450,7 +500,8 @@ class ShaperDef:
     def supports(self, zeta, vtol=DEFAULT_VTOL) -> bool:
         lo, hi = self.zeta_range
         ok_z = lo <= zeta and (zeta < hi if hi >= 1.0 else zeta <= hi)
-        return bool(ok_z and (not self.uses_vtol or 0 < vtol <= self.vtol_max))
+        return bool(ok_z and (not self.uses_vtol or (0 < vtol <= self.vtol_max
+                                                  and vtol >= self.vtol_min)))
 
 
 _SINGER = ("N. Singer, W. Seering, 'Preshaping command inputs to reduce system vibration', "
@@ -465,13 +516,13 @@ SHAPERS = types.MappingProxyType({d.name: d for d in (
               "Klipper shaper_defs.py; vector diagrams, " + _EI94),
     ShaperDef("zvd", zvd, 3, 1.0, (0.0, 1.0), True, True, False, 1.0, _SINGER),
     ShaperDef("ei", ei, 3, 1.0, (0.0, _EI_LIMITS["ei"][0]), True, False, True,
-              _EI_LIMITS["ei"][1], _EI94),
+              _EI_LIMITS["ei"][1], _EI94, _EI_VTOL_MIN),
     ShaperDef("zvdd", zvdd, 4, 1.5, (0.0, 1.0), True, True, False, 1.0, _SINGER),
     ShaperDef("ei2", ei2, 4, 1.5, (0.0, _EI_LIMITS["ei2"][0]), True, True, True,
-              _EI_LIMITS["ei2"][1], _EI97),
+              _EI_LIMITS["ei2"][1], _EI97, _EI_VTOL_MIN),
     ShaperDef("zvddd", zvddd, 5, 2.0, (0.0, 1.0), True, True, False, 1.0, _SINGER),
     ShaperDef("ei3", ei3, 5, 2.0, (0.0, _EI_LIMITS["ei3"][0]), True, False, True,
-              _EI_LIMITS["ei3"][1], _EI97),
+              _EI_LIMITS["ei3"][1], _EI97, _EI_VTOL_MIN),
 )})
 
 _ALIASES = {"2hump_ei": "ei2", "3hump_ei": "ei3", "zvd2": "zvdd", "zvd1": "zvd", "zvd0": "zv",
