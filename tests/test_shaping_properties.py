@@ -18,11 +18,12 @@ NAMES = sorted(SHAPERS)
 FAST = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 SLOW = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 VTOL = 0.05
-#: Duration / (periods * T_d) of the EI family's exact damped solutions. Measured over the
-#: supported (zeta, vtol) range (docs/make_ei_study.py, 403 designs per row, every one of the
-#: promised shape): ei 0.9653-1.0000, ei2 0.9725-1.0000, ei3 0.9694-1.0000; damping only ever
-#: shortens them. The bound takes 1.5 % of margin below the smallest, none above 1 (a
-#: degenerate ei3 root, two nulls merged, was 9.8 % LONGER: ei3(1, 0.08) gave 1.098).
+#: Duration / (periods * T_d) of the EI family's exact damped solutions, measured over the
+#: supported (zeta, vtol) range, every design of the promised shape (docs/make_ei_study.py,
+#: 31 x 13 grid per row: ei 0.9657-1.0000, ei2 0.9724-1.0000, ei3 0.9696-1.0000; a 16 x 8
+#: grid reached 0.9653 for ei). Damping only ever shortens them. The bound keeps 1.5 % of
+#: margin below the smallest and none above 1 (the degenerate ei3 root with two nulls merged
+#: was 9.8 % LONGER: ei3(1, 0.08) gave 1.098).
 EI_RATIO = (0.95, 1.0 + 1e-9)
 
 omegas = st.floats(0.05, 300.0)
