@@ -72,8 +72,8 @@ def ei_defects(shaper, kind, zeta, vtol) -> list[str]:
     want = "n" + "hn" * nh
     c = int(np.argmin(np.abs(ratios - 1.0))) if ratios.size else -1
     lo, hi = c - nh, c + nh + 1
-    got = kinds[lo:hi] if c >= 0 and lo >= 0 and hi <= len(kinds) else ""
-    if got != want:
+    got = kinds[max(lo, 0):hi] if c >= 0 else ""
+    if got != want or lo < 0:
         near = slice(max(c - nh - 1, 0), c + nh + 2)
         where = ", ".join(f"{k}@{x:.4f}(V={y:.3g})" for k, x, y in
                           zip(kinds[near], ratios[near], values[near]))

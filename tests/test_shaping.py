@@ -12,7 +12,7 @@ import pytest
 from flexslew.errors import FlexslewError, ShaperError
 from flexslew.shaping import (SHAPERS, Shaper, design_robust, design_robust_modes, ei, ei2, ei3,
                               insensitivity, mzv, paper_shaper, parse, residual_phasor,
-                              sensitivity, zv, zvd, zvdd, zvdn)
+                              sensitivity, zv, zvd, zvdd, zvddd, zvdn)
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_W = (3.161, 16.954, 47.233, 94.557, 153.003)
@@ -234,6 +234,11 @@ def test_ei_shape_check_rejects_the_degenerate_root():
     A, tau, f = _ei_unpack(x, 5)
     bad = ei_defects(Shaper(tau, A / A.sum(), modes=[(1.0, 0.08)]), "ei3", 0.08, 0.05)
     assert any("not a null" in b for b in bad)
+    # and on shapers of another shape: ZVDDD has no humps at vtol, ei2 is not ei3
+    assert ei_defects(zvddd(1.0, 0.08), "ei3", 0.08, 0.05)
+    assert ei_defects(ei2(1.0, 0.08), "ei3", 0.08, 0.05)
+    assert ei_defects(ei3(1.0, 0.08, 0.03), "ei3", 0.08, 0.05)
+    assert ei_defects(ei3(1.0, 0.08), "ei3", 0.08, 0.05) == []
 
 
 def test_ei_solution_independent_of_call_history():
