@@ -232,7 +232,8 @@ class Result3:
 def simulate3(plant: FlexibleSpacecraft3, controller, slew: EigenAxisSlew | None = None, *,
               actuator=None, duration: float = 60.0, dt: float = 1e-3, substeps: int = 1,
               omega0=None, eta0=None, eta_rate0=None, wheel_momentum0=None, q0=None,
-              disturbance=None, renormalise: bool = True) -> Result3:
+              disturbance=None, renormalise: bool = True, nominal=None,
+              trajectories: dict | None = None) -> Result3:
     """Simulate a three-axis slew (or a free motion) of the flexible spacecraft.
 
     Parameters
@@ -255,6 +256,15 @@ def simulate3(plant: FlexibleSpacecraft3, controller, slew: EigenAxisSlew | None
         External body torque, N m, held over each sample.
     renormalise : bool, default True
         Renormalise ``q`` after every sub-step.
+    nominal : FlexibleSpacecraft3, optional
+        The plant the controller and the reference model are designed on (the VSOFC's
+        ``J_eff = J_w - Delta^T Delta`` and the reference along the eigen-axis); default
+        ``plant`` (perfect knowledge). A Monte Carlo sample flies a dispersed ``plant`` with
+        the nominal design.
+    trajectories : dict, optional
+        The slew's reference, precomputed by ``slew.trajectories(nominal, controller.code,
+        steps, dt, wheels=actuator)`` (a campaign computes it once for all samples); default
+        computed here.
     """
     from ._kernels3 import closed_loop3
 
@@ -277,8 +287,14 @@ def simulate3(plant: FlexibleSpacecraft3, controller, slew: EigenAxisSlew | None
     N = plant.n_modes
     nw = actuator.n_wheels
     A, Bn, Jw = linear_system(plant, actuator)
-    Jeff = Jw - plant.participation.T @ plant.participation
-    if not np.linalg.eigvalsh(Jeff)[0] > 0:
+    if nominal is None:
+        nominal = plant
+    elif not isinstance(nominal, FlexibleSpacecraft3):
+        raise SimulationError(f"nominal = {_short(nominal)}: must be a FlexibleSpacecraft3")
+    Jw_nom = nominal.J - (actuator.spin_axis_inertia if nw else 0.0)
+    Jeff = Jw_nom - nominal.participation.T @ nominal.participation
+    if not (np.linalg.eigvalsh(Jw - plant.participation.T @ plant.participation)[0] > 0
+            and np.linalg.eigvalsh(Jeff)[0] > 0):
         raise SimulationError("actuator: the wheels' spin inertia G diag(J_s) G^T leaves "
                               "J_w - Delta^T Delta not positive definite; J must include the "
                               "wheels (their spin inertia is part of the spacecraft's J)")
@@ -293,8 +309,17 @@ def simulate3(plant: FlexibleSpacecraft3, controller, slew: EigenAxisSlew | None
                         _vec("eta_rate0", eta_rate0, N), _vec("wheel_momentum0",
                                                              wheel_momentum0, nw)])
     code = 0 if controller is None else controller.code
-    if slew is not None:
-        ref = slew.trajectories(plant, code, steps, dt, wheels=actuator)
+    if trajectories is not None:
+        ref = trajectories
+        bad = [k for k, shp in (("r_s", (steps + 1,)), ("theta_ref", (steps + 1,)),
+                                ("q_ref", (steps + 1, 4)), ("omega_ref", (steps + 1, 3)),
+                                ("torque_ref", (steps + 1, 3)))
+               if np.shape(ref.get(k)) != shp]
+        if bad:
+            raise SimulationError(f"trajectories[{bad[0]!r}]: missing or of the wrong shape "
+                                  f"for {steps} steps; compute it with slew.trajectories(...)")
+    elif slew is not None:
+        ref = slew.trajectories(nominal, code, steps, dt, wheels=actuator)
     else:
         ref = {"r_s": np.zeros(steps + 1), "theta_ref": np.zeros(steps + 1),
                "q_ref": np.tile(q, (steps + 1, 1)), "omega_ref": np.zeros((steps + 1, 3)),

@@ -77,6 +77,9 @@ class WheelCluster:
         Speed (rad/s) of the smooth Coulomb law: the sign function is replaced by a tanh so that
         the integrator keeps its order through a zero crossing of the wheel speed.
     allocation : {"scale", "clip"}, default "scale"
+    allocation_axes : array_like (3, n_w), optional
+        The spin axes the allocation inverts (``u = -G_a^+ tau_c``): the nominal axes the flight
+        software knows, when ``axes`` are the true (misaligned) ones; default ``axes``.
     """
 
     axes: np.ndarray
@@ -87,6 +90,7 @@ class WheelCluster:
     coulomb: object = 0.0
     coulomb_speed: float = 0.05
     allocation: str = "scale"
+    allocation_axes: object = None
 
     def __post_init__(self):
         try:
@@ -128,6 +132,13 @@ class WheelCluster:
             "coulomb_speed", self.coulomb_speed, error=SimulationError, positive=True,
             hint="rad/s, the width of the smooth Coulomb law"))
         _allocation(self.allocation)
+        if self.allocation_axes is not None:
+            Ga = WheelCluster(self.allocation_axes).axes if not isinstance(
+                self.allocation_axes, WheelCluster) else self.allocation_axes.axes
+            if Ga.shape != G.shape:
+                raise SimulationError(f"allocation_axes: has shape {Ga.shape}, expected "
+                                      f"{G.shape} (one column per wheel, as axes)")
+            object.__setattr__(self, "allocation_axes", Ga)
 
     # --- presets ------------------------------------------------------------------------
     @classmethod
@@ -160,8 +171,9 @@ class WheelCluster:
 
     @property
     def pinv(self) -> np.ndarray:
-        """``G^+`` (n_w x 3), the minimum-norm inverse."""
-        return np.linalg.pinv(self.axes)
+        """``G^+`` (n_w x 3), the minimum-norm inverse of the allocation axes."""
+        return np.linalg.pinv(self.axes if self.allocation_axes is None
+                              else self.allocation_axes)
 
     @property
     def spin_axis_inertia(self) -> np.ndarray:
