@@ -241,8 +241,47 @@ def study(args):
             "dop853_s": dop_s, "rows": rows}
 
 
+#: The campaign of docs/three_axis.md: dispersions and requirements of the shipped skew slew.
+CAMPAIGN_DISPERSIONS = dict(inertia=0.1, frequency=0.1, participation=0.1, wheel_torque=0.1,
+                            wheel_momentum=0.1, misalignment_rad=0.005)
+CAMPAIGN_REQUIREMENTS = {"final_pointing_error_rad": 2e-3, "peak_wheel_momentum_Nms": 3.6}
+
+
+def campaign(args):
+    """Time ``campaign3`` on a shipped case: ``--campaign N`` samples, ``--campaign-dt``,
+    ``--substeps``, 60 s slews, 2 workers (one warm-up call of 2 samples first: compiled
+    kernels loaded from Numba's cache, not timed)."""
+    import os
+
+    from flexslew.three_axis import scenario as s3
+    from flexslew.three_axis.campaign import Dispersions3, campaign3
+    run = s3.load(args.case).replace(duration=60.0, residual_after=30.0)
+    disp = Dispersions3(**CAMPAIGN_DISPERSIONS)
+    kw = dict(seed=2026, dispersions=disp, requirements=CAMPAIGN_REQUIREMENTS,
+              dt=args.campaign_dt, substeps=args.substeps, workers=args.workers)
+    campaign3(run, samples=2, **kw)
+    t0 = time.perf_counter()
+    tab = campaign3(run, samples=args.campaign, out=args.out, **kw)
+    wall = time.perf_counter() - t0
+    col = {k: np.array(tab.column(k).to_pylist(), float) for k in
+           ("settling_time_s", "final_pointing_error_rad", "peak_wheel_momentum_Nms")}
+    return {"case": args.case, "samples": args.campaign, "dt_s": args.campaign_dt,
+            "substeps": args.substeps, "workers": args.workers, "wall_s": wall,
+            "load_average": os.getloadavg()[0],
+            "pass_fraction": float(np.mean(tab.column("pass").to_pylist())),
+            "failed_runs": int(sum(e is not None for e in tab.column("error").to_pylist())),
+            **{f"{k}_range": [float(np.nanmin(v)), float(np.nanmax(v))] for k, v in col.items()},
+            "never_settled": int(np.isnan(col["settling_time_s"]).sum())}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--campaign", type=int, default=0, metavar="N",
+                    help="time a three-axis campaign of N samples instead (no Basilisk)")
+    ap.add_argument("--case", default="skew60-vsofc-sc-tanh-zvd", help="campaign: scenario")
+    ap.add_argument("--campaign-dt", type=float, default=0.01, help="campaign: control dt, s")
+    ap.add_argument("--workers", type=int, default=2, help="campaign: threads")
+    ap.add_argument("--out", default=None, help="campaign: write campaign3.parquet here")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--study", action="store_true", help="the integrator study instead")
     ap.add_argument("--one-panel", action="store_true", help="one panel (hub translates)")
@@ -253,7 +292,12 @@ def main(argv=None):
     ap.add_argument("--bsk-step", type=float, default=0.01, help="Basilisk RK4 step, s")
     ap.add_argument("--repeat", type=int, default=20, help="flexslew timing: best of N")
     args = ap.parse_args(argv)
-    out = study(args) if args.study else compare(args)
+    if args.campaign:
+        if args.substeps == 4 and "--substeps" not in (argv or sys.argv):
+            args.substeps = 1
+        out = campaign(args)
+    else:
+        out = study(args) if args.study else compare(args)
     if args.json:
         print(json.dumps(out, indent=1))
     else:

@@ -431,3 +431,32 @@ def test_fuzz_mutated_shipped_files(name, data, tmp_path_factory):
               "saturation_fraction", "peak_body_torque_Nm", "residual_energy"):
         assert math.isfinite(m[k]), (k, m)
     event("ran")
+
+
+def test_other_actuators_and_the_overlay_figure(tmp_path):
+    # body torque, orthogonal and custom wheel sets build what they say
+    body = BASE.replace("""[wheels]
+preset = "pyramid"
+spin_inertia_kgm2 = 0.05
+torque_limit_Nm = 0.3
+momentum_limit_Nms = 4.0""", """[body_torque]
+limit_Nm = [0.5, 0.4, 0.3]
+allocation = "clip\"""")
+    run = s3.load(_write(tmp_path, body, "body.toml"))
+    assert run.actuator.n_wheels == 0 and run.actuator.limit.tolist() == [0.5, 0.4, 0.3]
+    r = run.simulate()
+    assert np.all(np.abs(r.torque) <= np.array([0.5, 0.4, 0.3]) + 1e-15)
+    ortho = s3.load(_write(tmp_path, BASE.replace('preset = "pyramid"', 'preset = "orthogonal"'),
+                           "o.toml"))
+    np.testing.assert_array_equal(ortho.actuator.axes, np.eye(3))
+    G = "[[1.0, 0.0, 0.0, 0.6], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.8]]"
+    custom = s3.load(_write(tmp_path, BASE.replace('preset = "pyramid"',
+                                                   f'preset = "custom"\nG = {G}'), "c.toml"))
+    np.testing.assert_allclose(custom.actuator.axes[:, 3], [0.6, 0.0, 0.8], rtol=1e-15)
+    p = _write(tmp_path, custom.resolved_toml(), "c2.toml")
+    np.testing.assert_array_equal(s3.load(p).simulate().q, custom.simulate().q)
+    from flexslew.three_axis.plots import plot3, plot3_overlay
+    fig = plot3_overlay({"a": r, "b": custom.simulate()})
+    assert len(fig.axes) == 2 and len(fig.axes[0].lines) == 2
+    fig = plot3(r)                                       # no wheels: the wheel panels say so
+    assert len(fig.axes) == 6 and "no wheels" in fig.axes[4].texts[0].get_text()

@@ -46,8 +46,11 @@ def plot3(result, *, title: str | None = None):
     _line(ax[1, 0], t, _positive(pe), "k", lw=0.9)
     ax[1, 0].set_yscale("log")
     ax[1, 0].set_ylabel("pointing error, rad")
-    _line(ax[1, 1], t, _positive(result.vibration_energy(), 1e-20), "C3", lw=0.9)
+    E = result.vibration_energy()
+    _line(ax[1, 1], t, _positive(E, 1e-300), "C3", lw=0.9)
     ax[1, 1].set_yscale("log")
+    if np.max(E) > 0:
+        ax[1, 1].set_ylim(bottom=float(np.max(E)) * 1e-6)    # six decades below the peak
     ax[1, 1].set_ylabel("modal energy")
     nw = result.wheel_momentum.shape[1]
     for i in range(nw):
@@ -81,7 +84,10 @@ def plot3_overlay(results: dict, *, title: str | None = None):
     fig, ax = _figure(2, 1, figsize=(9.0, 6.5), hspace=0.12)
     for label, r in results.items():
         _line(ax[0, 0], r.t, _positive(r.pointing_error()), lw=0.9, label=label)
-        _line(ax[1, 0], r.t, _positive(r.vibration_energy(), 1e-20), lw=0.9, label=label)
+        _line(ax[1, 0], r.t, _positive(r.vibration_energy(), 1e-300), lw=0.9, label=label)
+    peak = max(float(np.max(r.vibration_energy())) for r in results.values())
+    if peak > 0:
+        ax[1, 0].set_ylim(bottom=peak * 1e-6)
     ax[0, 0].set_yscale("log")
     ax[0, 0].set_ylabel("pointing error, rad")
     ax[1, 0].set_yscale("log")

@@ -52,7 +52,6 @@ MAX_FREQUENCY = 1e5        # rad/s
 MAX_PARTICIPATION = 1e5    # sqrt(kg) m
 MAX_GAIN = 1e100           # controller parameters (as the single-axis controllers)
 
-Num = Annotated[float, Field(allow_inf_nan=False)]
 FloatOrList = Union[float, list[float]]
 
 
