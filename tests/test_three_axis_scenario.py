@@ -460,3 +460,18 @@ allocation = "clip\"""")
     assert len(fig.axes) == 2 and len(fig.axes[0].lines) == 2
     fig = plot3(r)                                       # no wheels: the wheel panels say so
     assert len(fig.axes) == 6 and "no wheels" in fig.axes[4].texts[0].get_text()
+
+
+def test_campaign_gaussian_disturbance_per_sample(tmp_path):
+    # truth: sample i's disturbance is Disturbance3.series from SeedSequence([seed, i, 1]);
+    # replaying sample 1 alone with that series gives its row's metrics exactly
+    run = s3.load(_write(tmp_path, BASE)).replace(duration=2.0)
+    tab = campaign3(run, samples=2, seed=5, dispersions=DISP)
+    plant, act, _ = sample3(run, DISP, 5, 1)
+    d = run.disturbance.series(200, run.dt, np.random.SeedSequence([5, 1, 1]))
+    r = simulate3(plant, run.controller, run.slew, actuator=act, duration=2.0, dt=run.dt,
+                  disturbance=d, nominal=run.plant)
+    m = r.metrics(tolerance=run.tolerance, residual_after=run.residual_after)
+    for k in ("final_pointing_error_rad", "peak_energy", "peak_wheel_momentum_Nms"):
+        assert tab.column(k)[1].as_py() == m[k], k
+    assert tab.column("peak_energy")[0].as_py() != tab.column("peak_energy")[1].as_py()

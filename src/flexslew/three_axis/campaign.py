@@ -18,7 +18,9 @@ Dispersions (:class:`Dispersions3`, half-widths of uniform draws unless said):
 - ``misalignment_rad``: each spin axis tilted by a rotation vector perpendicular to it with
   independent N(0, sigma^2) components (the allocation keeps inverting the nominal axes).
 
-The controller, the reference model and the shaper stay designed on the nominal plant
+A gaussian disturbance of the run is drawn per sample from ``SeedSequence([seed, i, 1])`` (a
+constant one is shared). The controller, the reference model and the shaper stay designed on
+the nominal plant
 (``simulate3(..., nominal=)``); the reference trajectory is computed once and shared.
 """
 
@@ -197,7 +199,8 @@ def campaign3(run, *, samples: int, seed: int, dispersions: Dispersions3 | None 
     steps = steps_for(run.duration, run.dt)
     code = 0 if run.controller is None else run.controller.code
     traj = run.slew.trajectories(run.plant, code, steps, run.dt, wheels=run.actuator)
-    dist = run.disturbance.series(steps, run.dt, run.seed)
+    per_sample = run.disturbance.kind == "gaussian"
+    shared = None if per_sample else run.disturbance.series(steps, run.dt, run.seed)
     t0 = time.perf_counter()
 
     def one(i):
@@ -205,6 +208,8 @@ def campaign3(run, *, samples: int, seed: int, dispersions: Dispersions3 | None 
             plant, act, draws = sample3(run, disp, seed, i)
         except FlexslewError as exc:
             return {}, None, f"sample: {exc}"
+        dist = (run.disturbance.series(steps, run.dt, np.random.SeedSequence([seed, i, 1]))
+                if per_sample else shared)
         try:
             r = simulate3(plant, run.controller, run.slew, actuator=act, duration=run.duration,
                           dt=run.dt, substeps=run.substeps, disturbance=dist,

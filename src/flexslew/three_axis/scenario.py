@@ -247,7 +247,8 @@ class Disturbance3:
     hold: float | None = None
 
     def series(self, steps: int, dt: float, seed: int):
-        """``(steps + 1, 3)`` N m, or None; the gaussian draws come from ``default_rng(seed)``."""
+        """``(steps + 1, 3)`` N m, or None; the gaussian draws come from ``default_rng(seed)``
+        (an int or a ``numpy.random.SeedSequence``)."""
         if self.kind == "none":
             return None
         if self.kind == "constant":

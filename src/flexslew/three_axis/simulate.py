@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -258,8 +259,8 @@ def simulate3(plant: FlexibleSpacecraft3, controller, slew: EigenAxisSlew | None
         Renormalise ``q`` after every sub-step.
     nominal : FlexibleSpacecraft3, optional
         The plant the controller and the reference model are designed on (the VSOFC's
-        ``J_eff = J_w - Delta^T Delta`` and the reference along the eigen-axis); default
-        ``plant`` (perfect knowledge). A Monte Carlo sample flies a dispersed ``plant`` with
+        ``J_eff = J_w - Delta^T Delta`` and the reference along the eigen-axis, with the wheels'
+        ``allocation_axes`` if set); default ``plant`` (perfect knowledge). A Monte Carlo sample flies a dispersed ``plant`` with
         the nominal design.
     trajectories : dict, optional
         The slew's reference, precomputed by ``slew.trajectories(nominal, controller.code,
@@ -291,7 +292,11 @@ def simulate3(plant: FlexibleSpacecraft3, controller, slew: EigenAxisSlew | None
         nominal = plant
     elif not isinstance(nominal, FlexibleSpacecraft3):
         raise SimulationError(f"nominal = {_short(nominal)}: must be a FlexibleSpacecraft3")
-    Jw_nom = nominal.J - (actuator.spin_axis_inertia if nw else 0.0)
+    design_act = actuator            # the wheels as the design knows them: the nominal axes
+    if nw and actuator.allocation_axes is not None:
+        design_act = dataclasses.replace(actuator, axes=actuator.allocation_axes,
+                                         allocation_axes=None)
+    Jw_nom = nominal.J - (design_act.spin_axis_inertia if nw else 0.0)
     Jeff = Jw_nom - nominal.participation.T @ nominal.participation
     if not (np.linalg.eigvalsh(Jw - plant.participation.T @ plant.participation)[0] > 0
             and np.linalg.eigvalsh(Jeff)[0] > 0):
@@ -319,7 +324,7 @@ def simulate3(plant: FlexibleSpacecraft3, controller, slew: EigenAxisSlew | None
             raise SimulationError(f"trajectories[{bad[0]!r}]: missing or of the wrong shape "
                                   f"for {steps} steps; compute it with slew.trajectories(...)")
     elif slew is not None:
-        ref = slew.trajectories(nominal, code, steps, dt, wheels=actuator)
+        ref = slew.trajectories(nominal, code, steps, dt, wheels=design_act)
     else:
         ref = {"r_s": np.zeros(steps + 1), "theta_ref": np.zeros(steps + 1),
                "q_ref": np.tile(q, (steps + 1, 1)), "omega_ref": np.zeros((steps + 1, 3)),
