@@ -191,6 +191,7 @@ def test_unknown_key_named_with_the_nearest(tmp_path, edit, key):
     (("preset = \"pyramid\"", "preset = \"custom\""), "wheels.G"),
     (("preset = \"pyramid\"", "preset = \"orthogonal\"\ncant_deg = 30.0"), "wheels.cant_deg"),
     (("spin_inertia_kgm2 = 0.05", "spin_inertia_kgm2 = 50.0"), "wheels.spin_inertia_kgm2"),
+    (("spin_inertia_kgm2 = 0.05", "spin_inertia_kgm2 = 1e-300"), "wheels.spin_inertia_kgm2"),
     (("duration_s = 3.0", "duration_s = 3.005"), "duration_s"),
     (("duration_s = 3.0", "duration_s = 1e9"), "duration_s"),
     (("residual_after_s = 1.0", "residual_after_s = 10.0"), "residual_after_s"),
@@ -354,7 +355,7 @@ _VALUES = st.one_of(
     st.lists(st.lists(st.floats(-50, 50), min_size=3, max_size=3), max_size=4),
     st.dictionaries(st.text(max_size=4), st.integers(), max_size=2))
 
-FUZZ = settings(max_examples=200, deadline=timedelta(seconds=20),
+FUZZ = settings(max_examples=int(__import__("os").environ.get("FLEXSLEW_FUZZ3", 200)), deadline=timedelta(seconds=20),
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 

@@ -51,6 +51,7 @@ MAX_MOMENTUM = 1e6         # N m s
 MAX_FREQUENCY = 1e5        # rad/s
 MAX_PARTICIPATION = 1e5    # sqrt(kg) m
 MAX_GAIN = 1e100           # controller parameters (as the single-axis controllers)
+MIN_SPIN_INERTIA = 1e-9    # kg m^2 (a small CubeSat wheel has about 1e-6)
 
 FloatOrList = Union[float, list[float]]
 
@@ -564,6 +565,12 @@ def _build_actuator(sc: Scenario3):
         if lib not in ("axes", "cant") and v is not None:
             kw[lib] = v
     kw["allocation"] = w.allocation
+    js = np.atleast_1d(np.asarray(w.spin_inertia_kgm2, float))
+    if js.size and np.all(js > 0) and js.min() < MIN_SPIN_INERTIA:
+        i = int(np.argmin(js))
+        raise _KeyProblem(f"wheels.spin_inertia_kgm2{f'[{i}]' if js.size > 1 else ''}",
+                          f"= {js[i]!r}: must be >= {MIN_SPIN_INERTIA:g} kg m^2 (the wheel "
+                          f"speed h / J_s must stay finite); check the units")
     if w.preset != "custom" and w.G is not None:
         raise _KeyProblem("wheels.G", f'is given but preset = "{w.preset}"; set preset = '
                           f'"custom" to give the spin axes')
