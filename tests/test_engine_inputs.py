@@ -245,3 +245,20 @@ def test_tiny_lam0_bounding_filter_still_integrates(lam0):
     assert float(np.max(np.abs(r.torque_command - frozen.torque_command))) > 1.0
     assert float(np.max(np.abs(r.theta - ref.theta))) <= 1e-9
     assert float(np.max(np.abs(r.torque_command - ref.torque_command))) <= 1e-9
+
+
+def test_a_run_shorter_than_its_shaper_is_said():
+    # Truth: the paper's shaper issues its last impulse at 3.17 s (its duration); a 2 s run would
+    # command only part of the slew (issue 9: "a shaper longer than the run ... no warning").
+    from flexslew import FlexibleSpacecraft, VSOFC, simulate
+    import warnings
+
+    from flexslew.errors import ShortRunWarning
+    from flexslew.shaping import paper_shaper
+    sh = paper_shaper()
+    with pytest.warns(ShortRunWarning, match="after the run ends"):
+        simulate(FlexibleSpacecraft.paper(), VSOFC(), shaper=sh, duration=2.0, dt=0.01)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ShortRunWarning)
+        r = simulate(FlexibleSpacecraft.paper(), VSOFC(), shaper=sh, duration=4.0, dt=0.01)
+    assert r.command[-1] == pytest.approx(r.reference.target, rel=1e-12)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import warnings
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -19,7 +20,7 @@ from .actuator import Actuator, Sensors
 from .controllers import REGISTRY, Signals, kinds
 from .discretise import modal_zoh
 from .disturbance import Disturbance
-from .errors import ControllerError, DivergenceError, SimulationError
+from .errors import ControllerError, DivergenceError, ShaperError, ShortRunWarning, SimulationError
 from .metrics import METRIC_KEYS, RESIDUAL_AFTER
 from .model import FlexibleSpacecraft
 from .reference import ReferenceModel
@@ -172,6 +173,11 @@ def _prepare_common(nominal, controller, reference, shaper, duration, dt):
         raise SimulationError(f"reference = {_short(reference)}: must be a "
                               f"flexslew.ReferenceModel or None (the paper's default)")
     _check_shaper(shaper)
+    if shaper is not None:
+        try:                    # a run shorter than the shaped command: said, not refused
+            shaper.check_fits(steps * dt, dt=dt)   # (short diagnostic runs are legitimate)
+        except ShaperError as exc:
+            warnings.warn(f"{exc}", ShortRunWarning, stacklevel=4)
     rs = _shaped_command(shaper, reference.target, steps, dt)
     ref = reference.trajectory(nominal, rs, dt)
     ref["r_s"] = rs

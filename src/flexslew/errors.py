@@ -56,3 +56,8 @@ class CampaignError(FlexslewError):
 class OutputError(FlexslewError):
     """An output directory or file that cannot be written safely: read-only, full, a symlink, a
     file where a directory is needed, or in use by another job."""
+
+
+class ShortRunWarning(UserWarning):
+    """A run that ends before its shaped command is fully issued: only part of the slew is
+    commanded, so its metrics describe a different manoeuvre (issue 9)."""
