@@ -103,7 +103,10 @@ def test_resolved_toml_round_trips(name, tmp_path):
     text = sc.resolved_toml()
     p = write(tmp_path, text, f"{name}.toml")
     again = load_scenario(p)
-    assert again.model_dump() == sc.model_dump() | {"reference": again.model_dump()["reference"]}
+    # the resolved file fills in the unset counts (reference.n_modes, plant.n_modes)
+    plant = sc.model_dump()["plant"] | {"n_modes": sc.build().plant.n_modes}
+    assert again.model_dump() == sc.model_dump() | {"reference": again.model_dump()["reference"],
+                                                    "plant": plant}
     a, b = sc.build(), again.build()
     for f in ("controller", "reference", "actuator", "disturbance", "uncertainty", "sensors",
               "duration", "dt", "seed"):
@@ -214,7 +217,7 @@ BAD = [
      'coupling = [2.8, "x"]\nfrequencies = [3.0, 17.0]\n', r"plant\.coupling\[1\]"),
     ("no-controller", 'dt_s = 0.001\n', r"controller: missing"),
     ("bad-controller-type", '[controller]\ntype = "lqr"\n',
-     r"controller\.type = \"lqr\": must be \"pid\" or \"vsofc\""),
+     r"controller\.type = \"lqr\": not a registered controller \(registered: .*pid.*vsofc"),
     ("too-many-modes", MINIMAL + '[nominal]\ndesign_modes = 7\n[plant]\nn_modes = 5\n',
      r"nominal\.design_modes"),
     ("explicit-needs-J", MINIMAL + '[plant]\nmodel = "explicit"\ncoupling = [1.0]\n',
@@ -269,7 +272,7 @@ RED_TEAM = [
     ("hold-off-grid", VS + '[disturbance]\nhold_s = 0.0015\n', r"disturbance\.hold_s = 0\.0015: must be a positive multiple of dt_s"),
     ("seed-5000-digits", 'seed = ' + '9' * 5000 + '\n' + VS, r"line 1, key seed =.*64-bit"),
     ("seed-65-bit", 'seed = 18446744073709551616\n' + VS, r"seed = 18446744073709551616: outside the 64-bit"),
-    ("type-array", '[controller]\ntype = []\n', r"controller\.type = .*must be \"pid\" or \"vsofc\""),
+    ("type-array", '[controller]\ntype = []\n', r"controller\.type = .*must be one of .*'pid', 'vsofc'"),
     ("table-as-array", 'plant = [1, 2]\n' + VS, r"plant = \[1, 2\]: wrong type"),
     ("array-as-number", 'dt_s = [0.001]\n' + VS, r"dt_s = \[0\.001\]: wrong type"),
     ("false-string", VS + '[reference]\nrigid = "false"\n', r"reference\.rigid = \"false\": wrong type"),

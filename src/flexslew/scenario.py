@@ -31,6 +31,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError
 
 from .controllers import VSOFC, PIDAntiWindup
+from .controllers import LTIController
 from .disturbance import KINDS as DISTURBANCE_KINDS
 from .disturbance import Disturbance
 from .errors import FlexslewError, ScenarioError
@@ -89,7 +90,6 @@ def _default(cls, name):
     raise AttributeError(name)
 
 
-_PAPER_UNCERTAINTY = Uncertainty.paper()
 _REF_TARGET_DEG = round(math.degrees(_default(ReferenceModel, "target")), 10)
 
 
@@ -120,7 +120,9 @@ class PlantSection(_Section):
         "paper", description='"paper": the paper\'s 5 frequencies with the project\'s J and '
         'couplings (docs/model.md); "appendage": assumed modes of the SPEC Sec. 1 hub + two '
         'uniform beams (the alternative reading); "explicit": J, coupling, frequencies below')
-    n_modes: int = Field(5, ge=1, le=20, description="elastic modes simulated (paper: 5)")
+    n_modes: int | None = Field(None, ge=1, le=20, description="elastic modes simulated; "
+                                "unset: the number of frequencies given (model = "
+                                '"explicit"), else 5 (the paper\'s)')
     damping: FloatOrList = Field(0.004, description="modal damping ratio(s) in [0, 1), "
                                  "one for all modes or one per mode")
     J: float | None = Field(None, gt=0, description='total inertia, kg m^2 (model = "explicit")')
@@ -165,7 +167,14 @@ class ShaperSection(_Section):
         "none", description='"TYPE:OMEGA[:ZETA]" strings (OMEGA in rad/s), convolved; '
         '"design modes": ZVDD on nominal mode 1 * ZV on mode 2 (the paper\'s); "none"')
     vtol: float = Field(0.05, ge=MIN_VTOL, lt=1, description="vibration tolerance of the EI "
-                        "designs, in [1e-6, 1)")
+                        "and robust designs, in [1e-6, 1)")
+    freq_error: float = Field(0.1, ge=0, lt=1, description='relative frequency error the '
+                              '"robust:OMEGA[:ZETA]" designs must cover, in [0, 1)')
+    design_frequencies: Literal["constrained", "unconstrained", "closed-loop"] = Field(
+        "constrained", description='frequencies "design modes" uses: "constrained" (the '
+        "plant's cantilever frequencies, the paper's reading), \"unconstrained\" (free-free, "
+        'plant.unconstrained_modes()) or "closed-loop" (the elastic poles of the nominal '
+        "plant under the reference law kp, kd)")
 
 
 def _pid_field(name, desc, **kw):
@@ -176,10 +185,16 @@ def _vs_field(name, desc, **kw):
     return Field(_default(VSOFC, name), description=desc, **kw)
 
 
+_TUNE_DOC = ("derive the gains not given here (and reference.bandwidth, if not given) from "
+             "the plant, the actuator, the slew and the disturbance bound: flexslew.tuning.tune "
+             "(docs/scenarios.md)")
+
+
 class PIDSection(_Section):
     """``[controller]`` with ``type = "pid"``: PID + back-calculation anti-windup (Sec. 4.1)."""
 
     type: Literal["pid"]
+    tune: bool = Field(False, description=_TUNE_DOC)
     kp: float = _pid_field("kp", "proportional gain, N m/rad", ge=0)
     ki: float = _pid_field("ki", "integral gain, N m/(rad s)", ge=0)
     kd: float = _pid_field("kd", "derivative gain on the measured rate, N m s/rad", ge=0)
@@ -187,13 +202,14 @@ class PIDSection(_Section):
     anti_windup: bool = _pid_field("anti_windup", "back-calculation on (false: plain PID)")
 
     def build(self):
-        return PIDAntiWindup(**self.model_dump(exclude={"type"}))
+        return PIDAntiWindup(**self.model_dump(exclude={"type", "tune"}))
 
 
 class VSOFCSection(_Section):
     """``[controller]`` with ``type = "vsofc"``: sliding-mode output feedback (Secs. 3.2-3.3)."""
 
     type: Literal["vsofc"]
+    tune: bool = Field(False, description=_TUNE_DOC)
     lam: float = _vs_field("lam", "sliding slope lambda (Eq. 23), 1/s", gt=0)
     lam0: float = _vs_field("lam0", "bounding-filter pole lambda_0 (Eq. 28), 1/s", gt=0)
     a: float = _vs_field("a", "bounding-filter gain on |S| (Eq. 28)", ge=0)
@@ -215,11 +231,140 @@ class VSOFCSection(_Section):
                                   "(Eq. 10's u_r)")
 
     def build(self):
-        return VSOFC(**self.model_dump(exclude={"type"}))
+        return VSOFC(**self.model_dump(exclude={"type", "tune"}))
 
 
-ControllerSection = Annotated[Union[PIDSection, VSOFCSection], Field(discriminator="type")]
-_CONTROLLERS = {"pid": PIDSection, "vsofc": VSOFCSection}
+Matrix = list[list[float]]
+
+
+class LTISection(_Section):
+    """``[controller]`` with ``type = "lti"``: a linear controller on the hub-angle (and rate)
+    error, given as a transfer function (``num``, ``den``) or a state space (``A``, ``B``,
+    ``C``, ``D``), continuous time, discretised at ``dt_s`` (``LTIController``)."""
+
+    type: Literal["lti"]
+    num: list[float] | list[list[float]] | None = Field(
+        None, description="transfer-function numerator, highest power first: one polynomial "
+        "(on e) or two (on [e, e'], sharing den)")
+    den: list[float] | None = Field(None, description="transfer-function denominator, highest "
+                                    "power first")
+    A: Matrix | None = Field(None, description="state-space A (n x n); with B, C, D")
+    B: Matrix | None = Field(None, description="state-space B (n x inputs)")
+    C: Matrix | None = Field(None, description="state-space C (1 x n)")
+    D: Matrix | None = Field(None, description="state-space D (1 x inputs); alone: a static "
+                             "gain")
+    inputs: Literal["angle_rate", "angle"] | None = Field(
+        None, description='"angle_rate": v = [e, e\'] (2 inputs), "angle": v = e (1 input); '
+        "unset: from the system's inputs")
+    discretisation: Literal["zoh", "tustin"] = Field("zoh", description="how the continuous "
+                                                     "system is discretised at dt_s")
+    feedforward: bool = Field(True, description="add the reference torque T_m")
+    anti_windup: bool = Field(False, description="conditional integration while the wheel "
+                              "limits the torque")
+    label: str = Field("LTI", description="name in legends")
+
+    def system(self):
+        from .controllers.lti import _control
+        control = _control()
+        tf = self.num is not None or self.den is not None
+        ss = any(getattr(self, k) is not None for k in "ABCD")
+        if tf and ss:
+            raise ScenarioError("num/den and A/B/C/D are both given: give a transfer function "
+                                "or a state space, not both")
+        if tf:
+            if self.num is None or self.den is None:
+                raise ScenarioError(f"{'den' if self.den is None else 'num'} is missing: a "
+                                    f"transfer function needs num and den")
+            if not self.den or not any(self.den):
+                raise ScenarioError("den = [...]: must have a non-zero coefficient")
+            nums = self.num if self.num and isinstance(self.num[0], list) else [self.num]
+            if len(nums) not in (1, 2) or not all(nums):
+                raise ScenarioError("num: give one polynomial (on e) or two (on [e, e'])")
+            return control.tf([list(nums)], [[list(self.den)] * len(nums)])
+        if not ss:
+            raise ScenarioError("the system is missing: give num and den, or A, B, C, D (or D "
+                                "alone, a static gain)")
+        if self.D is None:
+            raise ScenarioError("D is missing: a state space needs D (use zeros)")
+        if self.A is None and self.B is None and self.C is None:
+            return control.ss([], [], [], np.array(self.D, dtype=float))
+        missing = [k for k in "ABC" if getattr(self, k) is None]
+        if missing:
+            raise ScenarioError(f"{missing[0]} is missing: give A, B, C and D")
+        try:
+            mats = [np.array(getattr(self, k), dtype=float) for k in "ABCD"]
+        except ValueError:
+            raise ScenarioError("A, B, C, D: every row of a matrix must have the same length"
+                                ) from None
+        try:
+            return control.ss(*mats)
+        except ValueError as exc:
+            raise ScenarioError(f"A, B, C, D: inconsistent shapes {[m.shape for m in mats]} "
+                                f"({exc}); A n x n, B n x inputs, C 1 x n, D 1 x inputs"
+                                ) from None
+
+    def build(self):
+        sys_ = self.system()
+        inputs = self.inputs or ("angle_rate" if sys_.ninputs == 2 else "angle")
+        return LTIController(sys_, inputs=inputs, method=self.discretisation,
+                             feedforward=self.feedforward, anti_windup=self.anti_windup,
+                             label=self.label)
+
+
+ControllerSection = Annotated[Union[PIDSection, VSOFCSection, LTISection],
+                              Field(discriminator="type")]
+#: Hand-written sections of the shipped controllers; any other registered kind gets one made
+#: from its dataclass fields (:func:`_controller_sections`).
+_BUILTIN_CONTROLLERS = {"pid": PIDSection, "vsofc": VSOFCSection, "lti": LTISection}
+_GENERATED: dict = {}
+
+
+def _generated_section(kind: str, cls):
+    """A ``[controller]`` section for a registered controller class from its dataclass fields
+    (scalars only: float, int, bool, str), or a reason string when it cannot have one."""
+    import typing
+    from pydantic import create_model
+    if kind in _GENERATED:
+        return _GENERATED[kind]
+    hints = typing.get_type_hints(cls)
+    spec = {"type": (Literal[kind], ...)}
+    for f in fields(cls):
+        if not f.init:
+            continue
+        t = hints.get(f.name, Any)
+        if t not in (float, int, bool, str):
+            out = (f"its parameter {f.name} ({getattr(t, '__name__', t)}) is not a number, "
+                   f"a boolean or a string, so it cannot be given in a scenario file; build "
+                   f"it in Python")
+            _GENERATED[kind] = out
+            return out
+        if f.default is not MISSING:
+            d = f.default
+        elif f.default_factory is not MISSING:
+            d = f.default_factory()
+        else:
+            d = ...
+        ann = float if t is float else t
+        spec[f.name] = (ann, Field(d, description=f"{cls.__name__}.{f.name}"))
+
+    def build(self):
+        return cls(**self.model_dump(exclude={"type"}))
+
+    section = create_model(f"{cls.__name__}Section", __base__=_Section, **spec)
+    section.build = build
+    section.__doc__ = (f'``[controller]`` with ``type = "{kind}"``: {cls.__name__} '
+                       f"(registered controller; parameters from its dataclass fields).")
+    _GENERATED[kind] = section
+    return section
+
+
+def _controller_sections() -> dict:
+    """``{kind: section class or reason}`` for every registered controller."""
+    from .controllers import REGISTRY
+    out = {}
+    for kind, cls in REGISTRY.items():
+        out[kind] = _BUILTIN_CONTROLLERS.get(kind) or _generated_section(kind, cls)
+    return out
 
 
 class ActuatorSection(_Section):
@@ -264,7 +409,9 @@ assert set(DISTURBANCE_KINDS) == {"gaussian", "none", "constant", "sinusoid"}
 class UncertaintySection(_Section):
     """``[uncertainty]``: true plant against nominal, input gain D_B(t) (Eqs. 17-18, 47).
 
-    Default: the project's reading of the paper, ``D_B(t) = 0.5 sin(4 t)`` (docs/reproduction.md).
+    Defaults: the library's ``Uncertainty()``, none (``D_B = 0``, true plant = nominal). The
+    paper's cases state the project's reading of the paper, ``D_B(t) = 0.5 sin(4 t)``, in their
+    files (docs/reproduction.md).
     """
 
     frequency_scale: FloatOrList = Field(1.0, description="true / nominal frequency, one for "
@@ -272,11 +419,11 @@ class UncertaintySection(_Section):
     damping_scale: FloatOrList = Field(1.0, description="true / nominal damping ratio")
     J_scale: float = Field(1.0, gt=0, description="true / nominal inertia")
     coupling_scale: FloatOrList = Field(1.0, description="true / nominal couplings")
-    input_gain: float = Field(_PAPER_UNCERTAINTY.input_gain, gt=-1, lt=1,
+    input_gain: float = Field(_default(Uncertainty, "input_gain"), gt=-1, lt=1,
                               description="constant part of D_B (Eq. 18: B = B_m (1 + D_B))")
-    input_gain_amplitude: float = Field(_PAPER_UNCERTAINTY.input_gain_amplitude, ge=0, lt=1,
+    input_gain_amplitude: float = Field(_default(Uncertainty, "input_gain_amplitude"), ge=0, lt=1,
                                         description="amplitude of the sinusoidal part of D_B")
-    input_gain_frequency_rad_s: float = Field(_PAPER_UNCERTAINTY.input_gain_frequency, ge=0,
+    input_gain_frequency_rad_s: float = Field(_default(Uncertainty, "input_gain_frequency"), ge=0,
                                               description="frequency of D_B's sinusoid, rad/s")
 
     def build(self):
@@ -354,8 +501,12 @@ class Scenario(_Section):
                                 f"{type(data).__name__}")
         problems = _unknown_keys(data) or _big_ints(data)
         if not problems:
+            problems = _tuned(data, source)
+            if isinstance(problems, dict):
+                data, problems = problems, []
+        if not problems:
             try:
-                sc = cls.model_validate(data)
+                sc = _scenario_model(cls).model_validate(data)
             except ValidationError as exc:
                 seen = {}
                 for e in exc.errors():     # a union reports each alternative: keep the first
@@ -462,7 +613,12 @@ class Scenario(_Section):
                                         f"(paper: 0.004)")]) from None
         self._plant = plant
         try:
-            self._shaper = _build_shaper(self.shaper, plant, self.nominal.design_modes, dt)
+            gains = None
+            if self.shaper.design_frequencies == "closed-loop":
+                with _section(src, "reference", _REFERENCE_KEYS):
+                    gains = self._reference().gains(plant)
+            self._shaper = _build_shaper(self.shaper, plant, self.nominal.design_modes, dt,
+                                         gains)
         except _KeyProblem as exc:
             raise _error(src, [exc.args]) from None
         keys = {"actuator": _ACTUATOR_KEYS, "disturbance": _DISTURBANCE_KEYS,
@@ -517,7 +673,10 @@ class Scenario(_Section):
         if m == DESIGN_MODES:
             if self._plant is None:
                 self._check()
-            return _design_mode_specs(self._plant, self.nominal.design_modes)
+            gains = (self._reference().gains(self._plant)
+                     if self.shaper.design_frequencies == "closed-loop" else None)
+            return _design_mode_specs(self._plant, self.nominal.design_modes,
+                                      self.shaper.design_frequencies, gains)
         return list(m)
 
     # -- output -----------------------------------------------------------------------------
@@ -529,6 +688,65 @@ class Scenario(_Section):
         """The scenario as TOML with every default filled in: ``simulate`` on it repeats the run
         exactly. Each key carries its unit/meaning as a comment."""
         return _resolved_toml(self)
+
+
+_MODELS: dict = {}
+
+
+def _scenario_model(base):
+    """``base`` (``Scenario``), or a subclass of it whose ``[controller]`` union also holds the
+    registered controllers that are not built in (a class registered after import)."""
+    extra = {k: v for k, v in _controller_sections().items()
+             if k not in _BUILTIN_CONTROLLERS and not isinstance(v, str)}
+    if not extra or base is not Scenario:
+        return base
+    key = tuple(sorted(extra))
+    if key not in _MODELS:
+        from pydantic import create_model
+        union = Union[tuple([PIDSection, VSOFCSection, LTISection] + list(extra.values()))]
+        _MODELS[key] = create_model("Scenario", __base__=Scenario, controller=(
+            Annotated[union, Field(discriminator="type")], ...))
+    return _MODELS[key]
+
+
+def _tuned(data: dict, source: str):
+    """With ``[controller] tune = true``: ``data`` with the derived gains (and
+    ``reference.bandwidth``, ``reference.damping``) filled in where not given; else ``[]``.
+    What is given is kept; the rest comes from :func:`flexslew.tuning.tune` on the validated
+    plant, actuator, slew, disturbance and uncertainty."""
+    ctrl = data.get("controller")
+    if not (isinstance(ctrl, dict) and ctrl.get("tune") is True
+            and ctrl.get("type") in ("pid", "vsofc")):
+        return []
+    try:
+        sc = Scenario.model_validate(data)
+    except ValidationError:
+        return []                      # reported by the caller's validation, with key paths
+    with _section(source, "plant", _PLANT_KEYS):
+        plant = _build_plant(sc.plant)
+    a, d, u = sc.actuator, sc.disturbance, sc.uncertainty
+    umax = min(a.torque_limit_Nm, -a.u_min_Nm if a.u_min_Nm is not None else a.torque_limit_Nm)
+    dmax = 0.0 if d.kind == "none" else d.amplitude_Nm
+    from .tuning import tune
+    try:
+        t = tune(plant, torque_limit=umax, target=math.radians(sc.reference.target_deg),
+                 disturbance_bound=dmax,
+                 delta_B=abs(u.input_gain) + u.input_gain_amplitude)
+    except FlexslewError as exc:
+        raise _error(source, [("controller.tune", f"= true: cannot derive the gains: {exc}")]
+                     ) from None
+    out = dict(data)
+    c = dict(ctrl)
+    for k, v in (t.pid if ctrl["type"] == "pid" else t.vsofc).items():
+        c.setdefault(k, v)
+    out["controller"] = c
+    ref = dict(data.get("reference") or {})
+    if "kp" not in ref:
+        ref.setdefault("bandwidth", t.bandwidth)
+    if "kd" not in ref:
+        ref.setdefault("damping", t.damping)
+    out["reference"] = ref
+    return out
 
 
 class _KeyProblem(Exception):
@@ -612,7 +830,22 @@ def _big_ints(data, path="") -> list[tuple[str, str]]:
 # --------------------------------------------------------------------------------------------
 # Building the plant and the shaper
 # --------------------------------------------------------------------------------------------
+def plant_modes(p: PlantSection) -> int:
+    """``plant.n_modes`` resolved: as given, else the length of the explicit lists, else 5."""
+    if p.n_modes is not None:
+        return p.n_modes
+    if p.model == "explicit":
+        for key in ("frequencies", "coupling"):
+            v = getattr(p, key)
+            if v:
+                return min(len(v), 20)
+        if isinstance(p.damping, list) and p.damping:
+            return len(p.damping)
+    return 5
+
+
 def _build_plant(p: PlantSection) -> FlexibleSpacecraft:
+    p = p.model_copy(update={"n_modes": plant_modes(p)})
     explicit = {k: getattr(p, k) for k in ("J", "coupling", "frequencies")}
     if p.model != "explicit":
         given = [k for k, v in explicit.items() if v is not None]
@@ -642,23 +875,84 @@ def _build_plant(p: PlantSection) -> FlexibleSpacecraft:
     return FlexibleSpacecraft(p.J, p.coupling, p.frequencies, damping, name="explicit")
 
 
-def _design_mode_specs(plant: FlexibleSpacecraft, n: int) -> list[str]:
-    w, z = plant.frequencies, plant.damping
+def design_frequencies(plant: FlexibleSpacecraft, n: int, which: str = "constrained",
+                       gains: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``(omega, zeta)`` of the first ``n`` modes the "design modes" shaper is designed on.
+
+    ``"constrained"``: the plant's (cantilever) frequencies and damping, the paper's reading;
+    ``"unconstrained"``: the free-free frequencies (``plant.unconstrained_modes()``), with the
+    constrained damping ratios; ``"closed-loop"``: the elastic poles ``p`` of the whole nominal
+    plant under the reference law ``T = -kp theta - kd theta'`` (``gains = (kp, kd)``),
+    ``omega = |p|``, ``zeta = -Re p / |p|``, the ``n`` slowest.
+    """
+    if which == "constrained":
+        return plant.frequencies[:n], plant.damping[:n]
+    if which == "unconstrained":
+        return plant.unconstrained_modes()[0][:n], plant.damping[:n]
+    if gains is None:
+        raise ScenarioError('design_frequencies = "closed-loop" needs the reference law gains')
+    A, B, _, _ = plant.state_space()
+    m = plant.n_modes
+    K = np.zeros(A.shape[0])
+    K[0], K[m + 1] = gains
+    poles = np.linalg.eigvals(A - B @ K[None, :])
+    el = poles[poles.imag > 1e-9 * np.abs(poles)]
+    el = el[np.argsort(np.abs(el))]
+    if el.size < n:
+        raise ScenarioError(f"the reference loop has {el.size} oscillatory elastic poles, "
+                            f"fewer than nominal.design_modes = {n}")
+    w = np.abs(el[:n])
+    return w, -el[:n].real / w
+
+
+def _design_mode_specs(plant: FlexibleSpacecraft, n: int, which: str = "constrained",
+                       gains: tuple | None = None) -> list[str]:
+    w, z = design_frequencies(plant, n, which, gains)
     specs = [f"zvdd:{float(w[0])!r}:{float(z[0])!r}"]
-    specs += [f"zv:{float(w[i])!r}:{float(z[i])!r}" for i in range(1, n)]
+    specs += [f"zv:{float(w[i])!r}:{float(z[i])!r}" for i in range(1, len(w))]
     return specs
 
 
+def parse_specs(specs, *, vtol: float, freq_error: float = 0.1):
+    """``shaping.parse`` plus ``"robust:OMEGA[:ZETA]"``: the robust design over
+    ``OMEGA (1 +- freq_error)`` (``shaping.design_robust``), convolved in order."""
+    from .errors import ShaperError
+    from .shaping import design_robust, parse
+    if isinstance(specs, str):
+        specs = [specs]
+    out = None
+    for spec in specs:
+        if isinstance(spec, str) and spec.strip().lower().startswith("robust:"):
+            parts = spec.strip().split(":")
+            if not 2 <= len(parts) <= 3:
+                raise ShaperError(f"shaper spec {spec!r}: expected robust:OMEGA[:ZETA] "
+                                  f"(OMEGA in rad/s)")
+            from ._validate import as_float
+            w = as_float(f"OMEGA in {spec!r}", parts[1], error=ShaperError, positive=True,
+                         hint="give the mode frequency in rad/s")
+            z = as_float(f"ZETA in {spec!r}", parts[2], error=ShaperError,
+                         hint="give the damping ratio") if len(parts) == 3 else 0.0
+            sh = design_robust(w, z, freq_error=freq_error, vtol=vtol).shaper
+        else:
+            sh = parse(spec, vtol=vtol)
+        out = sh if out is None else out * sh
+    if out is None:
+        raise ShaperError("shaper spec: empty list; give at least one TYPE:OMEGA[:ZETA]")
+    return out
+
+
 def _build_shaper(s: ShaperSection, plant: FlexibleSpacecraft, design_modes: int,
-                  dt: float | None = None):
+                  dt: float | None = None, gains: tuple | None = None):
     """The shaper, designed and (with ``dt``) realised on the sample grid once, so that a
     shaper the run cannot realise is refused at load with its key path."""
-    from .shaping import parse
+    def parse(spec, vtol):
+        return parse_specs(spec, vtol=vtol, freq_error=s.freq_error)
     if s.modes == "none":
         return None
     if s.modes == DESIGN_MODES:
         with _keyed("shaper.modes"):
-            sh = parse(_design_mode_specs(plant, design_modes), vtol=s.vtol)
+            sh = parse(_design_mode_specs(plant, design_modes, s.design_frequencies, gains),
+                       vtol=s.vtol)
             if dt is not None:
                 sh.on_grid(dt)
         return sh
@@ -727,7 +1021,20 @@ def _unknown_keys(data: dict) -> list[tuple[str, str]]:
             if not isinstance(value, dict):
                 continue
             t = value.get("type")
-            cls = _CONTROLLERS.get(t) if isinstance(t, str) else None
+            if isinstance(t, str):
+                secs = _controller_sections()
+                if t not in secs:
+                    from .controllers import get
+                    try:
+                        get(t)
+                    except FlexslewError as exc:
+                        out.append(("controller.type", f"= {json.dumps(t)}: "
+                                    + str(exc).split(": ", 1)[1]))
+                    continue
+                if isinstance(secs[t], str):
+                    out.append(("controller.type", f"= {json.dumps(t)}: {secs[t]}"))
+                    continue
+            cls = _controller_sections().get(t) if isinstance(t, str) else None
             if cls is None:
                 continue  # pydantic reports the missing/invalid type
         else:
@@ -757,7 +1064,7 @@ _TAG = re.compile(r"[\[\]'(]|^(str|int|float|bool|list|dict|none)$|^function-")
 
 def _describe(err: dict) -> tuple[str, str]:
     loc = list(err.get("loc", ()))
-    if len(loc) >= 2 and loc[0] == "controller" and loc[1] in _CONTROLLERS:
+    if len(loc) >= 2 and loc[0] == "controller" and loc[1] in _controller_sections():
         del loc[1]
     path = ""
     for part in loc:
@@ -776,11 +1083,12 @@ def _describe(err: dict) -> tuple[str, str]:
             return path, ('missing: a scenario must say its controller, e.g. [controller] '
                           'type = "vsofc" (or "pid")')
         if path == "controller.type":
-            return path, 'missing: give type = "pid" or type = "vsofc"'
+            return path, (f"missing: give type = one of "
+                          f"{', '.join(repr(k) for k in sorted(_controller_sections()))}")
         return path, "missing required key"
     if kind == "union_tag_invalid" or kind == "union_tag_not_found":
         return f"{path}.type", (f"= {json.dumps(err.get('ctx', {}).get('tag', value))}: must be "
-                                f"\"pid\" or \"vsofc\"")
+                                f"one of {', '.join(repr(k) for k in sorted(_controller_sections()))}")
     shown = _show(value)
     if kind.endswith("_type") or kind in ("int_from_float", "float_parsing"):
         return path, f"= {shown}: wrong type, {msg[0].lower() + msg[1:]}"
@@ -1085,6 +1393,7 @@ def _resolved_toml(sc: Scenario) -> str:
         sc._check()
     data = sc.model_dump()
     data["reference"]["n_modes"] = sc.reference_modes
+    data["plant"]["n_modes"] = sc._plant.n_modes
     comments: dict = {}
     _field_comments(Scenario, "", comments)
     for key, cls in _SECTIONS.items():
