@@ -65,7 +65,9 @@ def _short(tmp_path):
 def _one_error_line(res, *words):
     # truth: docs/develop.md, "The CLI prints `error: <message>` and exits with status 2"
     assert res.exit_code == 2, res.output
-    assert res.output.startswith("error: ") and "Traceback" not in res.output, res.output
+    # pre-run warnings (flexslew.tuning.check, "warning: ..." lines) may precede the error
+    lines = [ln for ln in res.output.splitlines() if not ln.startswith("warning: ")]
+    assert lines and lines[0].startswith("error: ") and "Traceback" not in res.output, res.output
     for w in words:
         assert w in res.output, res.output
 

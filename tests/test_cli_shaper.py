@@ -51,7 +51,7 @@ def test_paper_case_table():
     assert res.exit_code == 0, res.output
     out = res.stdout
     assert "8 impulses" in out and "3.166907" in out
-    assert "model mode 4" in out and "NOT suppressed" in out
+    assert "plant mode 4" in out and "NOT suppressed" in out
     assert "0.0488" in out and "44.3" in out and "1.54" in out   # modes 3-5, V in %
 
 

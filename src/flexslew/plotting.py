@@ -230,3 +230,45 @@ def plot_overlay(results: dict, quantity: str = "energy", path=None, title: str 
     ax[-1, 0].set_xlabel("time [s]")
     fig.suptitle(title or f"{quantity}: all cases")
     return _save(fig, path, dpi)
+
+
+def plot_shaper_frequency(shaper, *, bands: dict, modes=(), free=(), vtol: float = 0.05,
+                          title: str | None = None, omega_max: float | None = None):
+    """The convolved shaper in the frequency domain: residual vibration ``V(omega)`` in %
+    over absolute frequency (rad/s), with each design mode's band ``V <= vtol`` shaded and
+    the plant's constrained (``modes``) and free-free (``free``) frequencies marked.
+
+    ``bands``: ``{label: (lo, hi)}`` in rad/s; ``modes``, ``free``: ``[(label, omega, zeta)]``.
+    ``V`` is evaluated at the damping of the first design mode.
+    """
+    import numpy as np
+    from matplotlib.figure import Figure
+
+    from .shaping import sensitivity
+
+    zeta = float(shaper.modes[0][1]) if shaper.modes else 0.0
+    marks = [w for _, w, _ in list(modes) + list(free)]
+    marks += [w for _, w in (shaper.modes or [])]
+    top = omega_max or 1.5 * max(marks + [1.0])
+    w = np.linspace(top / 2000.0, top, 2000)
+    V = 100.0 * np.asarray(sensitivity(shaper, w, zeta))
+    fig = Figure(figsize=(8.0, 4.0), layout="constrained")
+    ax = fig.add_subplot()
+    ax.plot(w, V, color="C0", lw=1.4, label=f"{shaper.label}  ({shaper.duration:.3g} s)")
+    ax.axhline(100.0 * vtol, color="0.4", ls=":", lw=1, label=f"vtol = {100 * vtol:g} %")
+    for i, (k, (lo, hi)) in enumerate(bands.items()):
+        if lo == lo and hi == hi:
+            ax.axvspan(lo, hi, color=f"C{(i % 8) + 1}", alpha=0.18, label=f"band V <= vtol: {k}")
+    for lab, om, _ in modes:
+        ax.axvline(om, color="k", lw=0.9, ls="--")
+        ax.annotate(lab, (om, 95), rotation=90, fontsize=7, ha="right", va="top")
+    for lab, om, _ in free:
+        ax.axvline(om, color="C3", lw=0.9, ls="-.")
+        ax.annotate(lab, (om, 60), rotation=90, fontsize=7, ha="right", va="top", color="C3")
+    ax.set_xlim(0.0, top)
+    ax.set_ylim(0.0, 105.0)
+    ax.set_xlabel("frequency ω [rad/s]")
+    ax.set_ylabel("residual vibration V [%]")
+    ax.legend(fontsize=7, loc="upper right")
+    ax.set_title(title or "Shaper sensitivity over frequency", fontsize=9)
+    return fig

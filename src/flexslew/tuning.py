@@ -53,7 +53,7 @@ from dataclasses import dataclass
 from ._validate import as_float
 from .errors import ControllerError
 
-__all__ = ["Tuning", "tune", "reference_bandwidth", "pid_gains", "vsofc_gains",
+__all__ = ["Tuning", "tune", "check", "reference_bandwidth", "pid_gains", "vsofc_gains",
            "REF_SHARE", "SWITCH_SHARE", "REF_DAMPING", "PID_DAMPING", "PID_INTEGRAL"]
 
 #: Share of the torque limit given to the reference law's (or the PID's proportional) kick.
@@ -165,3 +165,50 @@ def tune(plant, *, torque_limit: float, target: float, disturbance_bound: float 
                   vsofc=vsofc_gains(plant.nominal_input_gain(), torque_limit, wr,
                                     disturbance_bound=disturbance_bound, delta_B=delta_B,
                                     share=switch_share))
+
+
+#: Disturbance bound, as a share of the torque limit, above which ``check`` warns.
+DISTURBANCE_SHARE = 0.25
+
+
+def check(spec) -> list[str]:
+    """Warnings on a run (a ``RunSpec``) that cannot work as intended, each saying by how
+    much: the reference torque's peak above the torque limit, the VSOFC switching torque
+    ``k / b_hat`` (Eq. 39, at ``w = 0``, ``S = 0``) above the limit, the PID's proportional
+    kick ``kp |r|`` above the limit, a disturbance above ``DISTURBANCE_SHARE`` of the limit."""
+    import numpy as np
+
+    from .controllers import VSOFC, PIDAntiWindup
+    act = spec.actuator
+    lo, hi = act.limits
+    umax = min(abs(lo), abs(hi))
+    out = []
+    target = spec.reference.target
+    if isinstance(spec.controller, VSOFC):
+        b_hat = spec.plant.nominal_input_gain()
+        ksw = spec.controller.gain() / b_hat
+        if ksw >= umax:
+            out.append(f"VSOFC switching torque k / b_hat = {ksw:.3g} N m is {ksw / umax:.3g} x "
+                       f"the torque limit {umax:g} N m: the wheel saturates on every switch "
+                       f"(derive the gains with [controller] tune = true)")
+        steps = max(2, int(round(min(spec.duration, 60.0) / spec.dt)) + 1)
+        from .engine import _shaped_command
+        r = _shaped_command(spec.shaper, target, steps - 1, spec.dt)
+        tr = spec.reference.trajectory(spec.plant, r, spec.dt)
+        peak = float(np.max(np.abs(tr["T_m"])))
+        if peak > umax:
+            out.append(f"reference torque peak {peak:.3g} N m is {peak / umax:.3g} x the torque "
+                       f"limit {umax:g} N m: the plant cannot follow the reference (lower "
+                       f"reference.bandwidth, or tune = true)")
+    if isinstance(spec.controller, PIDAntiWindup):
+        kick = spec.controller.kp * abs(target)
+        if kick > umax:
+            out.append(f"PID proportional kick kp |target| = {kick:.3g} N m is {kick / umax:.3g} "
+                       f"x the torque limit {umax:g} N m: the wheel saturates for most of the "
+                       f"slew (tune = true derives kp from the limit)")
+    d = spec.disturbance
+    if d.kind != "none" and d.amplitude > DISTURBANCE_SHARE * umax:
+        out.append(f"disturbance amplitude {d.amplitude:g} N m is {d.amplitude / umax:.3g} x the "
+                   f"torque limit {umax:g} N m (more than {DISTURBANCE_SHARE:g}): little torque "
+                   f"is left for the slew")
+    return out

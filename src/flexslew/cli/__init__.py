@@ -80,7 +80,8 @@ app = typer.Typer(
 )
 
 #: Command modules; each defines ``register(app)``.
-_COMMAND_MODULES = ("model", "shaper", "simulate", "scenarios", "reproduce", "campaign")
+_COMMAND_MODULES = ("model", "shaper", "simulate", "scenarios", "reproduce", "campaign",
+                    "report", "analyse", "explore")
 
 
 def _version(value: bool):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Optional
+
 import typer
 
 #: Plants the command can print.
@@ -17,12 +19,14 @@ def register(app: typer.Typer) -> None:
 
 def model(
     json_out: bool = typer.Option(False, "--json", help="Print JSON instead of a table."),
-    n_modes: int = typer.Option(5, "--modes", min=1,
-                                help="Number of elastic modes (paper: 1..5)."),
-    plant: str = typer.Option("paper", "--plant",
+    n_modes: Optional[int] = typer.Option(None, "--modes", min=1,
+                                          help="Number of elastic modes (default: all of the "
+                                               "plant's; paper: 1..5)."),
+    plant: str = typer.Option("paper", "--plant", metavar="paper|appendages|FILE",
                               help="paper: the paper's frequencies with the documented J and "
                                    "couplings; appendages: the assumed-modes plant of the "
-                                   "same hub and beams (docs/model.md)."),
+                                   "same hub and beams (docs/model.md); FILE: a scenario or "
+                                   "a TOML file with a [plant] table."),
     n_functions: int = typer.Option(12, "--functions", min=1, max=MAX_FUNCTIONS,
                                     help="Admissible functions for --plant appendages "
                                          f"(1..{MAX_FUNCTIONS})."),
@@ -32,28 +36,9 @@ def model(
 
     Example: flexslew model --json; flexslew model --plant appendages --modes 5
     """
-    from flexslew.model import PAPER_DAMPING, FlexibleSpacecraft
+    from ._common import dumps, load_plant
 
-    from ._common import dumps
-
-    if plant not in PLANTS:
-        raise typer.BadParameter(f"{plant!r}: choose one of {', '.join(PLANTS)}",
-                                 param_hint="--plant")
-    from flexslew.errors import ModelError
-    if plant == "paper" and n_modes > 5:
-        raise ModelError(f"--modes {n_modes}: the paper's plant has 5 modes; choose 1..5 "
-                         f"(or --plant appendages for more)")
-    if plant == "appendages" and n_modes > n_functions:
-        raise ModelError(f"--modes {n_modes}: at most --functions ({n_functions}) modes; "
-                         f"raise --functions")
-    if plant == "paper":
-        sc = FlexibleSpacecraft.paper(n_modes)
-        title = "Default model (paper Sec. 4)"
-    else:
-        from flexslew.appendage import from_appendages, paper_appendage
-        sc = from_appendages(*paper_appendage(), n_functions=n_functions, n_modes=n_modes,
-                             damping=PAPER_DAMPING)
-        title = f"Assumed-modes model ({n_functions} cantilever functions)"
+    sc, title, _ = load_plant(plant, n_modes=n_modes, n_functions=n_functions)
     wu, _ = sc.unconstrained_modes()
     data = {
         "plant": plant,

@@ -12,9 +12,16 @@ def register(app: typer.Typer) -> None:
 
 
 def shaper(
-    modes: List[str] = typer.Argument(..., metavar="MODE...",
-                                      help="TYPE:OMEGA[:ZETA], OMEGA in rad/s, e.g. "
-                                           "zvdd:3.161:0.004. Several are convolved."),
+    modes: Optional[List[str]] = typer.Argument(
+        None, metavar="MODE...", help="TYPE:OMEGA[:ZETA], OMEGA in rad/s, e.g. "
+        "zvdd:3.161:0.004, or robust:OMEGA[:ZETA] (the shortest design covering OMEGA "
+        "(1 +- --freq-error)). Several are convolved. Omitted: the shaper of the --plant "
+        "scenario file."),
+    plant: str = typer.Option("paper", "--plant", metavar="paper|appendages|FILE",
+                              help="The plant whose modes the residual table shows: paper, "
+                                   "appendages, or a scenario / [plant]-only TOML file."),
+    freq_error: float = typer.Option(0.1, "--freq-error", help="Relative frequency error the "
+                                     "robust:OMEGA designs must cover (0 <= e < 1)."),
     vtol: float = typer.Option(0.05, "--vtol",
                                help="Vibration tolerance (ratio, 0 < vtol < 1): EI designs and "
                                     "the insensitivity band."),
@@ -23,8 +30,10 @@ def shaper(
                                        "leaves."),
     json_out: bool = typer.Option(False, "--json", help="Print JSON instead of tables."),
     plot: Optional[str] = typer.Option(None, "--plot", metavar="FILE",
-                                       help="Write a sensitivity figure (V against "
-                                            "omega/omega_design, one line per shaper)."),
+                                       help="Write the frequency-domain figure of the "
+                                            "convolved shaper: V [%] over absolute frequency "
+                                            "(rad/s), each design mode's band V <= vtol and "
+                                            "the plant's modes marked."),
 ):
     """Print the convolved impulses, the duration, the residual vibration at each given mode
     and at the modes of `flexslew model`, and the insensitivity band at each given mode.
@@ -32,10 +41,13 @@ def shaper(
     Example (the paper's shaper): flexslew shaper zvdd:3.161:0.004 zv:16.954:0.004
     """
     from flexslew.errors import ShaperError
-    from flexslew.model import FlexibleSpacecraft
-    from flexslew.shaping import insensitivity, parse, plot_sensitivity
+    from flexslew.scenario import parse_specs
+    from flexslew.shaping import insensitivity
 
-    from ._common import dumps
+    from ._common import dumps, load_plant
+
+    def parse(spec, vtol):
+        return parse_specs(spec, vtol=vtol, freq_error=freq_error)
 
     plot_dir = None
     if plot is not None:     # the figure's path is checked before the work, not after it
@@ -44,6 +56,16 @@ def shaper(
     if not MIN_VTOL <= vtol < 1.0:
         raise ShaperError(f"--vtol = {vtol}: must satisfy 0 < vtol < 1 (a residual-vibration "
                           f"ratio; 0.05 is 5 %), at least {MIN_VTOL:g}")
+    if not 0.0 <= freq_error < 1.0:
+        raise ShaperError(f"--freq-error = {freq_error}: must be in [0, 1) (a relative "
+                          f"frequency error; 0.1 is +-10 %)")
+    sc, plant_title, scen = load_plant(plant)
+    if not modes:
+        specs = scen.shaper_specs if scen is not None else []
+        if not specs:
+            raise ShaperError("MODE...: give at least one TYPE:OMEGA[:ZETA] (or --plant a "
+                              "scenario file whose [shaper] has modes)")
+        modes = specs
     factors = []
     for m in modes:
         try:
@@ -54,7 +76,6 @@ def shaper(
             raise ShaperError(f"MODE {m!r}: {exc}") from None
     keys = [_key(m) for m in modes]
     sh = parse(modes, vtol=vtol)
-    sc = FlexibleSpacecraft.paper()
 
     design = {}
     bands = {}
@@ -67,9 +88,12 @@ def shaper(
                 bands[key] = (float("nan"), float("nan"))
     model = {f"mode_{i + 1}": sh.residual_vibration(om, ze)
              for i, (om, ze) in enumerate(zip(sc.frequencies, sc.damping))}
-    data = {"modes": keys, "vtol": vtol, "label": sh.label, "times": sh.times,
+    wu = sc.unconstrained_modes()[0]
+    free = {f"mode_{i + 1}": sh.residual_vibration(om, ze)
+            for i, (om, ze) in enumerate(zip(wu, sc.damping))}
+    data = {"modes": keys, "vtol": vtol, "plant": plant, "label": sh.label, "times": sh.times,
             "amplitudes": sh.amplitudes, "duration": sh.duration,
-            "residual": {"design": design, "model": model},
+            "residual": {"design": design, "model": model, "model_unconstrained": free},
             "insensitivity": {k: list(v) for k, v in bands.items()}}
     grid = None
     if dt is not None:
@@ -96,20 +120,19 @@ def shaper(
                                                                     sc.damping))}}
         data["grid"] = grid
     if plot_dir is not None:
-        import tempfile
-        from pathlib import Path
-        curves = [(f"{k}  ({f.duration:.3g} s)", f, f.modes[0][0], f.modes[0][1])
-                  for k, f in zip(keys, factors) if f.modes]
-        # drawn into a private temporary directory, then written through OutputDir (atomic,
-        # a symlink at the destination replaced, never followed; OS errors as OutputError)
-        with tempfile.TemporaryDirectory(prefix="flexslew-plot-") as tmp:
-            f = plot_sensitivity(curves, Path(tmp) / f"sensitivity{Path(plot_name).suffix}",
-                                 vtol=vtol, title="Sensitivity: " + " * ".join(keys))
-            from flexslew.errors import OutputError
-            try:
-                plot_dir.write_bytes(plot_name, Path(f).read_bytes())
-            except OutputError as exc:
-                raise OutputError(f"--plot {plot}: {exc}") from None
+        from flexslew.errors import OutputError
+        from flexslew.plotting import plot_shaper_frequency
+        fig = plot_shaper_frequency(
+            sh, bands={k: bands[k] for k in keys if k in bands},
+            modes=[(f"mode {i + 1}", om, ze) for i, (om, ze) in
+                   enumerate(zip(sc.frequencies, sc.damping))],
+            free=[(f"free-free {i + 1}", om, ze) for i, (om, ze) in
+                  enumerate(zip(wu, sc.damping))],
+            vtol=vtol, title=f"{' * '.join(keys)} on {plant_title}")
+        try:
+            plot_dir.write_figure(plot_name, fig)
+        except OutputError as exc:
+            raise OutputError(f"--plot {plot}: {exc}") from None
         data["plot"] = plot
 
     if json_out:
@@ -142,8 +165,14 @@ def shaper(
                       f"{lo:.4f} – {hi:.4f}", f"{100 * (hi - lo) / om:.2f}", "design mode")
     for i, (om, ze) in enumerate(zip(sc.frequencies, sc.damping)):
         v = model[f"mode_{i + 1}"]
-        r.add_row(f"model mode {i + 1}", f"{om:.4f}", f"{ze:g}", f"{100 * v:.3g}", "", "",
-                  "suppressed" if v <= vtol else "NOT suppressed")
+        r.add_row(f"plant mode {i + 1}", f"{om:.4f}", f"{ze:g}", f"{100 * v:.3g}", "", "",
+                  "constrained: " + ("suppressed" if v <= vtol else "NOT suppressed"))
+    for i, (om, ze) in enumerate(zip(wu, sc.damping)):
+        v = free[f"mode_{i + 1}"]
+        r.add_row(f"plant mode {i + 1}", f"{om:.4f}", f"{ze:g}", f"{100 * v:.3g}", "", "",
+                  "free-free: " + ("suppressed" if v <= vtol else "NOT suppressed"))
+    r.caption = (f"plant: {plant_title}; constrained = cantilever frequencies, free-free = "
+                 f"unconstrained (what an unconstrained hub rings at)")
     con.print(r)
     if grid is not None:
         gt = Table(title=f"On the grid dt = {dt:g} s: {len(grid['times'])} impulses, duration "
@@ -154,10 +183,11 @@ def shaper(
             gt.add_row(str(int(k)), f"{ti:.6f}", f"{ai:.6f}")
         con.print(gt)
         rt = Table(title="Residual at the design modes on the grid")
-        for col in ("mode", "on_grid V", "naive rounding V"):
+        for col in ("mode", "on_grid V [%]", "naive rounding V [%]"):
             rt.add_column(col, justify="right")
         for k in keys:
-            rt.add_row(k, f"{grid['residual'][k]:.3g}", f"{grid['rounding_residual'][k]:.3g}")
+            rt.add_row(k, f"{100 * grid['residual'][k]:.3g}",
+                       f"{100 * grid['rounding_residual'][k]:.3g}")
         con.print(rt)
     if plot:
         con.print(f"sensitivity figure written to {plot}")

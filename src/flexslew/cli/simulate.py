@@ -42,7 +42,11 @@ def simulate(
     sc = load_scenario(scenario)
     # the output directory is checked (created, opened) before the run, not after it
     od = OutputDir(out, what="--out") if out is not None else None
-    result = sc.simulate()
+    spec = sc.build()
+    from flexslew.tuning import check
+    for w in check(spec):       # before the run: a configuration that cannot work as intended
+        typer.secho(f"warning: {w}", err=True, fg="yellow")
+    result = spec.simulate()
     metrics = result.metrics()
     written = []
     if od is not None:
