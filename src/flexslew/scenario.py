@@ -883,7 +883,8 @@ def design_frequencies(plant: FlexibleSpacecraft, n: int, which: str = "constrai
     ``"unconstrained"``: the free-free frequencies (``plant.unconstrained_modes()``), with the
     constrained damping ratios; ``"closed-loop"``: the elastic poles ``p`` of the whole nominal
     plant under the reference law ``T = -kp theta - kd theta'`` (``gains = (kp, kd)``),
-    ``omega = |p|``, ``zeta = -Re p / |p|``, the ``n`` slowest.
+    ``omega = |p|``, ``zeta = -Re p / |p|``, the ``n`` slowest (the rigid-body pair of the law,
+    the most damped oscillatory pole, left out).
     """
     if which == "constrained":
         return plant.frequencies[:n], plant.damping[:n]
@@ -897,6 +898,9 @@ def design_frequencies(plant: FlexibleSpacecraft, n: int, which: str = "constrai
     K[0], K[m + 1] = gains
     poles = np.linalg.eigvals(A - B @ K[None, :])
     el = poles[poles.imag > 1e-9 * np.abs(poles)]
+    if el.size > m:                    # the rigid-body pair of an underdamped law: the most
+        zr = -el.real / np.abs(el)     # damped one (the law's zeta_r against the modes' few %)
+        el = np.delete(el, int(np.argmax(zr)))
     el = el[np.argsort(np.abs(el))]
     if el.size < n:
         raise ScenarioError(f"the reference loop has {el.size} oscillatory elastic poles, "

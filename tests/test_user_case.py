@@ -1,0 +1,115 @@
+"""Issue 12: the user's own spacecraft end to end (derived gains, loader defaults, registry,
+plant-aware CLI, the generated scenario page)."""
+
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from flexslew.cli import app
+from flexslew.errors import ScenarioError
+from flexslew.scenario import load_scenario
+from flexslew.tuning import pid_gains, reference_bandwidth, tune
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = sorted((ROOT / "examples").glob("user-*.toml"))
+runner = CliRunner()
+
+
+def test_reference_rule_closed_form():
+    # truth: T_m(0) = J omega_r^2 |theta| equals the stated share of the wheel
+    w = reference_bandwidth(1200.0, 0.2, math.radians(30.0), 0.6)
+    assert 1200.0 * w * w * math.radians(30.0) == pytest.approx(0.12, rel=1e-12)
+
+
+def test_pid_rule_places_the_poles():
+    # truth: the roots of J s^3 + kd s^2 + kp s + ki are the stated poles
+    g = pid_gains(1200.0, 0.2, math.radians(30.0), zeta=0.9, p=1.0)
+    wc = reference_bandwidth(1200.0, 0.2, math.radians(30.0)) / math.sqrt(1 + 2 * 0.9)
+    roots = np.sort_complex(np.roots([1200.0, g["kd"], g["kp"], g["ki"]]))
+    want = np.sort_complex(np.array([-wc, wc * (-0.9 + 1j * math.sqrt(1 - 0.81)),
+                                     wc * (-0.9 - 1j * math.sqrt(1 - 0.81))]))
+    assert np.allclose(roots, want, rtol=1e-9, atol=1e-12)
+    assert g["kp"] * math.radians(30.0) == pytest.approx(0.6 * 0.2, rel=1e-12)
+
+
+def test_vsofc_switching_torque_is_the_share():
+    from flexslew import FlexibleSpacecraft
+    from flexslew.controllers import VSOFC
+    p = FlexibleSpacecraft(1200.0, [18.0, 6.5, 2.1], [0.9, 2.6, 7.1], [0.005, 0.005, 0.01])
+    t = tune(p, torque_limit=0.2, target=math.radians(30.0), disturbance_bound=0.01,
+             delta_B=0.2)
+    c = VSOFC(**t.vsofc)
+    # truth: Eq. 39 at w = 0, S = 0, divided by b_hat, is 0.25 u_max
+    assert c.gain() / p.nominal_input_gain() == pytest.approx(0.05, rel=1e-12)
+    with pytest.raises(Exception, match="cannot dominate"):
+        tune(p, torque_limit=0.2, target=0.5, disturbance_bound=0.1)
+
+
+@pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])
+def test_user_case_settles_with_derived_gains(path):
+    # truth: the issue's requirement, from the metrics of the run (2 % band, 0.01 deg)
+    m = load_scenario(path).simulate().metrics()
+    assert np.isfinite(m["settling_time_s"]) and m["settling_time_s"] < 1800.0
+    assert m["final_error_deg"] < 0.01
+    assert m["saturation_fraction"] == 0.0
+
+
+def test_examples_are_the_four_cases():
+    assert {p.stem for p in EXAMPLES} == {"user-pid-awc", "user-pid-awc-is",
+                                          "user-vsofc-sc-tanh", "user-vsofc-sc-tanh-is"}
+
+
+def test_loader_defaults_match_the_library(tmp_path):
+    from flexslew.uncertainty import Uncertainty
+    f = tmp_path / "u.toml"
+    f.write_text('[plant]\nmodel = "explicit"\nJ = 1200.0\nfrequencies = [0.9, 2.6, 7.1]\n'
+                 'coupling = [18.0, 6.5, 2.1]\n[controller]\ntype = "pid"\n')
+    spec = load_scenario(f).build()
+    assert spec.uncertainty == Uncertainty()
+    assert spec.plant.n_modes == 3             # n_modes follows the lists given
+
+
+def test_lti_from_the_file(tmp_path):
+    f = tmp_path / "l.toml"
+    f.write_text('duration_s = 1.0\n[controller]\ntype = "lti"\nnum = [[0.675], [8.1]]\n'
+                 'den = [1.0]\ndiscretisation = "tustin"\n')
+    c = load_scenario(f).build().controller
+    assert c.kind == "lti" and c.inputs == "angle_rate" and c.method == "tustin"
+    f.write_text('[controller]\ntype = "PID"\n')
+    with pytest.raises(ScenarioError, match="did you mean 'pid'"):
+        load_scenario(f)
+
+
+def test_tuned_resolved_round_trips(tmp_path):
+    sc = load_scenario(EXAMPLES[0])
+    f = tmp_path / "r.toml"
+    f.write_text(sc.resolved_toml())
+    assert load_scenario(f).build().controller == sc.build().controller
+
+
+def test_shaper_shows_only_the_plants_modes():
+    path = str(ROOT / "examples" / "user-pid-awc-is.toml")
+    res = runner.invoke(app, ["shaper", "--plant", path, "--json"])
+    assert res.exit_code == 0, res.output
+    import json
+    data = json.loads(res.stdout)
+    assert set(data["residual"]["model"]) == {"mode_1", "mode_2", "mode_3"}
+    assert set(data["residual"]["model_unconstrained"]) == {"mode_1", "mode_2", "mode_3"}
+
+
+def test_reproduce_out_file_is_one_error_line(tmp_path):
+    f = tmp_path / "afile"
+    f.write_text("x")
+    res = runner.invoke(app, ["reproduce", "--out", str(f)])
+    assert res.exit_code == 2 and res.output.startswith("error: ")
+    assert "Traceback" not in res.output and len(res.output.strip().splitlines()) == 1
+
+
+def test_scenarios_doc_is_current():
+    r = subprocess.run([sys.executable, str(ROOT / "docs" / "make_scenarios_doc.py"), "--check"])
+    assert r.returncode == 0, "docs/scenarios.md is stale: python docs/make_scenarios_doc.py"
