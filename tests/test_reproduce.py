@@ -88,7 +88,7 @@ def test_report_is_self_contained(out):
     text = (out / "report.html").read_text()
     assert "what the paper reports" in text and "what we get" in text and "holds?" in text
     imgs = re.findall(r'<img src="([^"]+)"', text)
-    assert len(imgs) == len(PAPER_CASES) + 1 + 3
+    assert len(imgs) == len(PAPER_CASES) + 1 + 4   # cases, rigid variant, 4 overlays
     assert all(s.startswith("data:image/png;base64,") for s in imgs)
     assert not re.search(r'(src|href)="(https?:)?//', text)
     assert "<script" not in text and "<link" not in text

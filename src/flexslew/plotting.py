@@ -72,6 +72,44 @@ def _line(ax, t, y, *args, **kw):
     return ax.plot(*_envelope(t, y), *args, **kw)
 
 
+#: Share of the samples at which the slope reverses above which a series "chatters" and is
+#: drawn as its band (min..max per bin) with its mean, not as a line.
+CHATTER_SHARE = 0.2
+
+
+def chatters(y) -> bool:
+    """True when ``y`` reverses its slope at more than ``CHATTER_SHARE`` of its samples (a
+    sign-law torque switching at the sample rate)."""
+    d = np.diff(np.asarray(y, dtype=float))
+    d = d[d != 0.0]
+    if d.size < 10:
+        return False
+    return float(np.mean(np.signbit(d[1:]) != np.signbit(d[:-1]))) > CHATTER_SHARE
+
+
+def _band(ax, t, y, *, color, label, bins: int = MAX_POINTS // 4, alpha=0.25, lw=0.9):
+    """A chattering series drawn so it can be read: per bin of samples the band min..max
+    (shaded) and the mean (line)."""
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    per = max(1, -(-y.size // bins))
+    m = (y.size // per) * per
+    if m == 0:
+        return ax.plot(t, y, color=color, lw=lw, label=label)
+    yb, tb = y[:m].reshape(-1, per), t[:m].reshape(-1, per)
+    tc = tb.mean(axis=1)
+    ax.fill_between(tc, yb.min(axis=1), yb.max(axis=1), color=color, alpha=alpha, lw=0,
+                    label=f"{label}: band (min..max per {per * (t[1] - t[0]):.3g} s)")
+    return ax.plot(tc, yb.mean(axis=1), color=color, lw=lw, label=f"{label}: mean")
+
+
+def _torque(ax, t, y, **kw):
+    if chatters(y):
+        return _band(ax, t, y, color=kw.get("color", "C3"), label=kw.get("label", ""),
+                     lw=kw.get("lw", 0.9))
+    return _line(ax, t, y, **kw)
+
+
 def _save(fig, path, dpi):
     """Save to ``path`` when given: rendered in memory, written through
     :class:`flexslew._outdir.OutputDir` (atomic, a planted symlink replaced, never followed;
@@ -140,8 +178,8 @@ def plot_result(result, path=None, title: str | None = None, *, dpi: int = DEFAU
     _line(a1, t, r.theta_ref_rate * _DEG, "--", lw=0.9, label=r"$\dot\theta_m$")
     a1.set_ylabel("rate [deg/s]")
     a1.legend(loc="upper right", fontsize=8)
-    _line(a2, t, r.torque_command, lw=0.6, color="0.55", label="command $u_c$")
-    _line(a2, t, r.torque, lw=0.9, color="C3", label="applied $T$")
+    _torque(a2, t, r.torque_command, lw=0.6, color="0.55", label="command $u_c$")
+    _torque(a2, t, r.torque, lw=0.9, color="C3", label="applied $T$")
     lo, hi = r.actuator.limits
     for lim in (lo, hi):
         a2.axhline(lim, color="k", lw=0.6, ls=":")
@@ -158,7 +196,7 @@ def plot_result(result, path=None, title: str | None = None, *, dpi: int = DEFAU
         else:
             axq.text(0.5, 0.5, f"no mode {i + 1}", ha="center", transform=axq.transAxes)
     _line(b2, t, r.energy, lw=0.9, color="C2")
-    b2.set_ylabel("energy $E$")
+    b2.set_ylabel("energy $E$ [J]")
     b2.set_xlabel("time [s]")
     b2.axvline(r.residual_after, color="0.6", lw=0.8, ls=":")
     for axx in ax.ravel():
@@ -174,7 +212,7 @@ def plot_result(result, path=None, title: str | None = None, *, dpi: int = DEFAU
 
 
 _QUANTITIES = {
-    "energy": ("energy $E$ (log scale)", lambda r: r.energy, True),
+    "energy": ("energy $E$ [J] (log scale)", lambda r: r.energy, True),
     "torque": ("applied torque [N m]", lambda r: r.torque, False),
     "theta": ("hub angle [deg]", lambda r: r.theta * _DEG, False),
     "error": ("|θ - target| [deg]", lambda r: np.abs(r.theta - r.reference.target) * _DEG, True),
@@ -213,8 +251,11 @@ def plot_overlay(results: dict, quantity: str = "energy", path=None, title: str 
             y = np.asarray(get(r), dtype=float)
             if log:
                 y = np.where(y > 0, y, np.nan)
-            _line(a, r.t, y, lw=0.8 if quantity != "torque" else 0.6, label=label,
-                  color=colours[label], alpha=0.9)
+            if quantity == "torque" and chatters(y):
+                _band(a, r.t, y, color=colours[label], label=label, lw=0.7)
+            else:
+                _line(a, r.t, y, lw=0.8 if quantity != "torque" else 0.6, label=label,
+                      color=colours[label], alpha=0.9)
         if log:
             a.set_yscale("log")
             top = max((np.nanmax(np.where(get(results[k]) > 0, get(results[k]), np.nan))

@@ -22,7 +22,8 @@ from .claims import DIAGNOSED, NAMES, NO_DB, RIGID_VARIANT, evaluate
 from .metrics import METRIC_KEYS, RESIDUAL_AFTER
 from .scenario import PAPER_CASES, Scenario, load_scenario
 
-__all__ = ["CaseRun", "Reproduction", "run_cases", "reproduce", "render_report",
+__all__ = ["CaseRun", "Reproduction", "run_cases", "reproduce", "render_report", "report",
+           "run_scenarios", "METRIC_LABELS",
            "variant_scenarios", "diagnostic_scenarios", "figure_count", "metrics_json",
            "DEFAULT_OUT"]
 
@@ -121,6 +122,9 @@ def _figure_jobs(runs: dict) -> list:
         jobs.append(("overlay-energy", "Vibration energy of every case (log scale)",
                      lambda: plot_overlay(cases, "energy",
                                           title="Vibration energy E(t), all cases (log scale)")))
+        jobs.append(("overlay-pointing", "Pointing error of every case (log scale)",
+                     lambda: plot_overlay(cases, "error", title="Pointing error |θ - target| "
+                                          "[deg], all cases (log scale)")))
         smooth = [n for n in cases if _is_smooth(runs[n].scenario)]
         switching = [n for n in cases if n not in smooth]
         panels = [(p, ls) for p, ls in (("smooth laws (PID, tanh)", smooth),
@@ -198,7 +202,7 @@ def figure_count(runs_or_names) -> int:
     """How many figures :func:`reproduce` draws for these cases (for a progress display)."""
     names = list(runs_or_names)
     n = len([x for x in names if not x.endswith(NO_DB)])
-    extra = 2 if any(x in PAPER_CASES for x in names) else 0
+    extra = 3 if any(x in PAPER_CASES for x in names) else 0
     extra += 1 if (RIGID_VARIANT in names and "vsofc-sc-is" in names) else 0
     return n + extra
 
@@ -266,6 +270,16 @@ def metrics_json(metrics: dict) -> str:
 # --------------------------------------------------------------------------------------------
 # HTML
 # --------------------------------------------------------------------------------------------
+#: Column headings of the metrics, each with its unit (E = q'^T q' + q^T K_qq q, q in sqrt(kg) m).
+METRIC_LABELS = {
+    "settling_time_s": "settling time [s]", "overshoot_pct": "overshoot [%]",
+    "final_error_deg": "final error [deg]", "peak_torque_Nm": "peak torque [N m]",
+    "saturation_fraction": "saturated [fraction of samples]",
+    "chattering_index": "chattering [N m/s]", "control_effort_Nms": "control effort [N m s]",
+    "peak_energy": "peak energy E [J]", "residual_energy": "residual energy E [J]",
+    "pointing_rms_deg": "pointing RMS after settling [deg]"}
+assert set(METRIC_LABELS) == set(METRIC_KEYS)
+
 _FMT = {"settling_time_s": "{:.2f}", "overshoot_pct": "{:.2f}", "final_error_deg": "{:.3f}",
         "peak_torque_Nm": "{:.3f}", "saturation_fraction": "{:.3f}",
         "chattering_index": "{:.3g}", "control_effort_Nms": "{:.3g}", "peak_energy": "{:.3e}",
@@ -306,27 +320,47 @@ scenario under each figure repeats the run exactly: <code>flexslew simulate FILE
 
 
 _EXTRA_STYLE = ("<style>table.claims td,table.claims th{text-align:left;vertical-align:top}"
-                ".wide{overflow-x:auto} .na{color:#777} figure{margin:1em 0}"
-                "figcaption{font-size:0.9em;color:#555}</style>")
+                ".wide{overflow-x:auto;max-width:100%} .na{color:#777} figure{margin:1em 0}"
+                "figcaption{font-size:0.9em;color:#555}"
+                "table.metrics{font-size:0.8em;width:100%}"
+                "table.metrics th{white-space:normal;vertical-align:bottom;max-width:7em}"
+                "table.metrics td{white-space:nowrap} img{max-width:100%}</style>")
 
 
-def render_report(runs: dict, verdicts: list, figures: list, *, seconds: float = 0.0) -> str:
-    """The report's HTML (self-contained): claims, metrics, energies, figures, scenarios."""
+_HOW_TO_READ_ANY = """
+<p><b>How to read this.</b> Each scenario was simulated from its file; the resolved scenario under
+each figure repeats the run exactly (<code>flexslew simulate FILE</code>). <i>Peak energy</i> is
+the maximum of E&nbsp;=&nbsp;q'<sup>T</sup>q'&nbsp;+&nbsp;q<sup>T</sup>K<sub>qq</sub>q (all modes,
+J) over the run, <i>residual energy</i> its maximum after t&nbsp;=&nbsp;{after:g}&nbsp;s. Each
+figure: (a) hub angle with the reference, rate, commanded and applied torque (a chattering torque
+is drawn as its band, min..max per bin, with its mean); (b) the first two modal displacements and
+E(t).</p>
+"""
+
+
+def render_report(runs: dict, verdicts: list | None, figures: list, *, seconds: float = 0.0,
+                  title: str = "flexslew: reproduction of Hu (2008), Sec. 4") -> str:
+    """The report's HTML (self-contained): claims (when ``verdicts`` is given: the paper's
+    reproduction), metrics with their units, energies, figures, resolved scenarios."""
     from . import __version__
     from ._html import page, table
 
-    body = [_EXTRA_STYLE, _HOW_TO_READ.format(after=RESIDUAL_AFTER)]
-    n_hold = sum(1 for _, v in verdicts if v.holds is True)
-    n_fail = sum(1 for _, v in verdicts if v.holds is False)
-    n_na = sum(1 for _, v in verdicts if v.holds is None)
-    body.append(f"<h2 id=\"claims\">The paper's claims</h2><p>{n_hold} hold, {n_fail} do not "
-                f"hold, {n_na} cannot be checked from the metrics.</p>")
-    rows = [(c.source, c.paper, v.got, _verdict_cell(v.holds), v.reason) for c, v in verdicts]
-    body.append(table(["where", "what the paper reports", "what we get", "holds?", "reason"],
-                      rows, cls="claims"))
+    if verdicts is None:
+        body = [_EXTRA_STYLE, _HOW_TO_READ_ANY.format(after=RESIDUAL_AFTER)]
+    else:
+        body = [_EXTRA_STYLE, _HOW_TO_READ.format(after=RESIDUAL_AFTER)]
+        n_hold = sum(1 for _, v in verdicts if v.holds is True)
+        n_fail = sum(1 for _, v in verdicts if v.holds is False)
+        n_na = sum(1 for _, v in verdicts if v.holds is None)
+        body.append(f"<h2 id=\"claims\">The paper's claims</h2><p>{n_hold} hold, {n_fail} do "
+                    f"not hold, {n_na} cannot be checked from the metrics.</p>")
+        rows = [(c.source, c.paper, v.got, _verdict_cell(v.holds), v.reason)
+                for c, v in verdicts]
+        body.append(table(["where", "what the paper reports", "what we get", "holds?",
+                           "reason"], rows, cls="claims"))
 
     body.append("<h2 id=\"metrics\">Metrics</h2>")
-    cols = ["case"] + list(METRIC_KEYS)
+    cols = ["case"] + [METRIC_LABELS[k] for k in METRIC_KEYS]
     mrows = []
     for name, run in runs.items():
         mrows.append([NAMES.get(name, name) + f" ({name})"]
@@ -344,8 +378,9 @@ def render_report(runs: dict, verdicts: list, figures: list, *, seconds: float =
         frac = (rs / pk) if (pk and pk == pk and rs == rs) else float("nan")
         erows.append([NAMES.get(name, name), _fmt("peak_energy", pk),
                       _fmt("residual_energy", rs), "n/a" if frac != frac else f"{frac:.3g}"])
-    body.append(table(["case", "peak energy (whole run)",
-                       f"residual energy (t >= {RESIDUAL_AFTER:g} s)", "residual / peak"],
+    body.append(table(["case", "peak energy E, whole run [J]",
+                       f"residual energy E, t >= {RESIDUAL_AFTER:g} s [J]",
+                       "residual / peak [-]"],
                       erows, cls="energy"))
 
     body.append("<h2 id=\"overlays\">The cases compared</h2>")
@@ -372,4 +407,80 @@ def render_report(runs: dict, verdicts: list, figures: list, *, seconds: float =
     body.append(f"<hr><p class=\"foot\">flexslew {html.escape(__version__)}, Python "
                 f"{html.escape(platform.python_version())}; {len(runs)} runs and report in "
                 f"{seconds:.1f}&nbsp;s.</p>")
-    return page("flexslew: reproduction of Hu (2008), Sec. 4", "".join(body))
+    return page(title, "".join(body))
+
+
+# --------------------------------------------------------------------------------------------
+# Reports for anyone's scenarios
+# --------------------------------------------------------------------------------------------
+def run_scenarios(scenarios, *, progress: Callable[[str], None] | None = None) -> dict:
+    """Load (shipped names or paths) and simulate ``scenarios``: ``{name: CaseRun}``, names
+    the files' stems (a repeated stem gets ``-2``, ``-3``, ...)."""
+    loaded = [s if isinstance(s, Scenario) else load_scenario(s) for s in scenarios]
+    runs = {}
+    reserved = {"overlay-energy", "overlay-pointing", "overlay-torque", "metrics", "report"}
+    for sc in loaded:
+        name, k = sc.name or "scenario", 2
+        while name in runs or name in reserved:
+            name, k = f"{sc.name}-{k}", k + 1
+        t0 = time.perf_counter()
+        result = sc.simulate()
+        runs[name] = CaseRun(name, sc, result, result.metrics(), time.perf_counter() - t0)
+        if progress:
+            progress(name)
+    return runs
+
+
+def _generic_jobs(runs: dict) -> list:
+    from .plotting import plot_overlay, plot_result
+    jobs = []
+    for name, run in runs.items():
+        title = f"{name}: {run.scenario.description}" if run.scenario.description else name
+        jobs.append((name, title, lambda run=run, title=title: plot_result(run.result,
+                                                                             title=title)))
+    if runs:
+        res = {n: r.result for n, r in runs.items()}
+        jobs.append(("overlay-energy", "Vibration energy of every run (log scale)",
+                     lambda: plot_overlay(res, "energy", title="Vibration energy E(t) [J], "
+                                          "all runs (log scale)")))
+        jobs.append(("overlay-pointing", "Pointing error of every run (log scale)",
+                     lambda: plot_overlay(res, "error", title="Pointing error |θ - target| "
+                                          "[deg], all runs (log scale)")))
+        jobs.append(("overlay-torque", "Applied torque of every run",
+                     lambda: plot_overlay(res, "torque", title="Applied torque [N m], all "
+                                          "runs")))
+    return jobs
+
+
+def report(scenarios, out, *, dpi: int | None = None, workers: int | None = None,
+           progress: Callable[[str, str], None] | None = None) -> Reproduction:
+    """Simulate ``scenarios`` and write the reproduction's page for them into ``out``: one
+    figure per run, the energy, pointing-error (log scale) and torque overlays,
+    ``metrics.json`` (``{name: metrics}``), the resolved scenarios (``scenarios/``) and
+    ``report.html`` (self-contained)."""
+    from ._outdir import OutputDir
+    from .plotting import DEFAULT_DPI
+
+    t0 = time.perf_counter()
+    od = OutputDir(out, what="--out")
+    sub = od.subdir("scenarios")
+    runs = run_scenarios(scenarios, progress=(lambda n: progress("run", n)) if progress
+                         else None)
+    files = [sub.write_text(f"{n}.toml", r.scenario.resolved_toml()) for n, r in runs.items()]
+    figures = []
+    jobs = _generic_jobs(runs)
+    for (stem, title, _), uri in zip(jobs, _render(jobs, dpi or DEFAULT_DPI, workers,
+                                                    progress)):
+        files.append(od.write_bytes(f"{stem}.png", base64.b64decode(uri.split(",", 1)[1])))
+        if stem in runs:
+            runs[stem].figure_uri = uri
+        else:
+            figures.append((stem, title, uri))
+    metrics = {k: r.metrics for k, r in runs.items()}
+    files.append(od.write_text("metrics.json", metrics_json(metrics)))
+    rep = Reproduction(out=od.path, runs=runs, verdicts=[], files=files)
+    rep.seconds = time.perf_counter() - t0
+    files.append(od.write_text("report.html", render_report(
+        runs, None, figures, seconds=rep.seconds,
+        title=f"flexslew report: {', '.join(runs)}")))
+    return rep

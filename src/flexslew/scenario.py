@@ -1230,7 +1230,12 @@ def load_scenario(name_or_path) -> Scenario:
     if not text or "\0" in text:
         raise ScenarioError(f"scenario {text!r}: not a file name; give a shipped name "
                             f"({', '.join(scenario_names())}) or a path to a .toml file")
-    p = Path(text).expanduser()
+    try:
+        p = Path(text).expanduser()
+    except RuntimeError:                 # "~user" with no such user / no home directory
+        raise ScenarioError(f"scenario {_short(text)}: the home directory of "
+                            f"{_short(text.split('/')[0])} cannot be determined (no such "
+                            f"user?); give the path without ~") from None
     try:
         is_file = p.is_file()
         exists = is_file or p.exists()
@@ -1250,7 +1255,9 @@ def load_scenario(name_or_path) -> Scenario:
         return Scenario.from_dict(_read_toml(_decode(data, str(p)), str(p)), source=str(p),
                                   name=p.stem)
     if exists:
-        raise ScenarioError(f"{p}: is not a regular file (a directory?); give a .toml file")
+        shown = str(p) if str(p) == text else f"{_short(text)} ({p})"
+        raise ScenarioError(f"{shown}: is not a regular file (a directory?); give a .toml "
+                            f"file")
     if p.suffix == ".toml" or len(p.parts) > 1:
         raise ScenarioError(f"{_short(text)}: no such scenario file; give an existing .toml "
                             f"path or a shipped name ({', '.join(scenario_names())})")

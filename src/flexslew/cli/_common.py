@@ -58,8 +58,13 @@ def load_plant(text: str, *, n_modes: int | None = None, n_functions: int = 12):
     from pathlib import Path
 
     from flexslew.scenario import Scenario, _decode, _read_toml, load_scenario
-    p = Path(text).expanduser()
-    if not p.is_file():
+    import os
+    p = Path(os.path.expanduser(text))      # os.path's never raises on "~nosuchuser"
+    try:
+        is_file = p.is_file()
+    except OSError as exc:
+        raise ScenarioError(f"--plant {text!r}: {exc.strerror or exc}") from None
+    if not is_file:
         raise ScenarioError(f"--plant {text!r}: not 'paper', 'appendages' or an existing TOML "
                             f"file (a scenario or a file with a [plant] table)")
     try:
