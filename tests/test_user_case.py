@@ -113,3 +113,74 @@ def test_reproduce_out_file_is_one_error_line(tmp_path):
 def test_scenarios_doc_is_current():
     r = subprocess.run([sys.executable, str(ROOT / "docs" / "make_scenarios_doc.py"), "--check"])
     assert r.returncode == 0, "docs/scenarios.md is stale: python docs/make_scenarios_doc.py"
+
+
+def test_lti_state_space_and_static_gain(tmp_path):
+    # truth: a static D = [kp, kd] run as LTI equals the same gains written as a 1-state system
+    # whose state never moves (A = -1, B = 0): both give D as the discrete feedthrough
+    f = tmp_path / "s.toml"
+    f.write_text('duration_s = 1.0\n[controller]\ntype = "lti"\nD = [[0.675, 8.1]]\n')
+    c1 = load_scenario(f).build().controller
+    f.write_text('duration_s = 1.0\n[controller]\ntype = "lti"\nA = [[-1.0]]\n'
+                 'B = [[0.0, 0.0]]\nC = [[0.0]]\nD = [[0.675, 8.1]]\n')
+    c2 = load_scenario(f).build().controller
+    assert np.allclose(c1.discrete(1e-3)[3], c2.discrete(1e-3)[3], rtol=0, atol=1e-15)
+    f.write_text('[controller]\ntype = "lti"\nA = [[-1.0]]\nD = [[1.0]]\n')
+    with pytest.raises(ScenarioError, match="B is missing"):
+        load_scenario(f)
+
+
+def test_registered_python_controller_from_a_file(tmp_path):
+    # truth: a class registered in this process is usable in a file without touching the
+    # loader; its parameters are the section's keys (a typo is refused with the valid keys)
+    from dataclasses import dataclass
+
+    from flexslew.controllers import REGISTRY, PythonController, register
+
+    @register
+    @dataclass(frozen=True)
+    class FilePD(PythonController):
+        kp: float = 0.675
+        kd: float = 8.1
+        kind = "file_pd_issue12"
+
+        def output(self, x, sig, b_hat, dt):
+            return self.kp * (sig.theta_m - sig.y[0]) + self.kd * (sig.theta_m_rate
+                                                                  - sig.y[1]), ()
+
+        def update(self, x, sig, b_hat, u_c, T, dt):
+            return x
+    try:
+        f = tmp_path / "p.toml"
+        f.write_text('duration_s = 1.0\n[controller]\ntype = "file_pd_issue12"\nkp = 2.0\n')
+        c = load_scenario(f).build().controller
+        assert isinstance(c, FilePD) and c.kp == 2.0 and c.kd == 8.1
+        f.write_text('[controller]\ntype = "file_pd_issue12"\nkpp = 2.0\n')
+        with pytest.raises(ScenarioError, match="did you mean 'kp'"):
+            load_scenario(f)
+    finally:
+        REGISTRY.pop("file_pd_issue12", None)
+
+
+def test_design_frequencies_and_robust_specs(tmp_path):
+    # truth: the unconstrained choice equals plant.unconstrained_modes(); the closed-loop one
+    # equals the eigenvalues of A - B K computed here independently; robust: is a design
+    from flexslew.scenario import design_frequencies
+    sc = load_scenario(ROOT / "examples" / "user-pid-awc-is.toml")
+    p = sc.build().plant
+    w, _ = design_frequencies(p, 3, "unconstrained")
+    assert np.allclose(w, p.unconstrained_modes()[0], rtol=1e-12)
+    kp, kd = 0.5, 30.0
+    A, B, _, _ = p.state_space()
+    K = np.zeros(A.shape[0])
+    K[0], K[4] = kp, kd
+    ev = np.linalg.eigvals(A - B @ K[None, :])
+    osc = sorted(abs(e) for e in ev if e.imag > 0 and -e.real / abs(e) < 0.5)
+    assert np.allclose(design_frequencies(p, 3, "closed-loop", (kp, kd))[0], osc, rtol=1e-9)
+    f = tmp_path / "r.toml"
+    f.write_text('[shaper]\nmodes = ["robust:1.052:0.005"]\nfreq_error = 0.2\n'
+                 '[controller]\ntype = "pid"\n')
+    sh = load_scenario(f).build().shaper
+    from flexslew.shaping import sensitivity
+    grid = np.linspace(1.052 * 0.8, 1.052 * 1.2, 101)
+    assert np.max(sensitivity(sh, grid, 0.005)) <= 0.05 + 1e-9
