@@ -184,3 +184,12 @@ def test_design_frequencies_and_robust_specs(tmp_path):
     from flexslew.shaping import sensitivity
     grid = np.linspace(1.052 * 0.8, 1.052 * 1.2, 101)
     assert np.max(sensitivity(sh, grid, 0.005)) <= 0.05 + 1e-9
+
+
+def test_updated_derives_the_tuned_gains_again():
+    # truth: the rule's closed form at the new limit (kp |theta| = 0.6 u_max), not the old gains
+    sc = load_scenario(ROOT / "examples" / "user-pid-awc.toml")
+    c = sc.updated({"actuator": {"torque_limit_Nm": 0.4}}).build().controller
+    assert c.kp * math.radians(30.0) == pytest.approx(0.6 * 0.4, rel=1e-12)
+    kept = sc.updated({"controller": {"kp": 0.1}}).build().controller
+    assert kept.kp == 0.1

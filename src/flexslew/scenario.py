@@ -280,6 +280,18 @@ class LTISection(_Section):
             nums = self.num if self.num and isinstance(self.num[0], list) else [self.num]
             if len(nums) not in (1, 2) or not all(nums):
                 raise ScenarioError("num: give one polynomial (on e) or two (on [e, e'])")
+            def order(c):                  # degree after leading zeros
+                c = list(c)
+                while c and c[0] == 0:
+                    c.pop(0)
+                return len(c) - 1
+            for i, n in enumerate(nums):
+                if order(n) > order(self.den):
+                    raise ScenarioError(
+                        f"num{'' if len(nums) == 1 else f'[{i}]'} has degree {order(n)} above "
+                        f"den's {order(self.den)}: the controller is not proper (a pure "
+                        f"derivative cannot be run); use inputs [e, e'] for derivative action "
+                        f"or add a pole")
             return control.tf([list(nums)], [[list(self.den)] * len(nums)])
         if not ss:
             raise ScenarioError("the system is missing: give num and den, or A, B, C, D (or D "
@@ -306,9 +318,16 @@ class LTISection(_Section):
     def build(self):
         sys_ = self.system()
         inputs = self.inputs or ("angle_rate" if sys_.ninputs == 2 else "angle")
-        return LTIController(sys_, inputs=inputs, method=self.discretisation,
-                             feedforward=self.feedforward, anti_windup=self.anti_windup,
-                             label=self.label)
+        try:
+            return LTIController(sys_, inputs=inputs, method=self.discretisation,
+                                 feedforward=self.feedforward, anti_windup=self.anti_windup,
+                                 label=self.label)
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            if isinstance(exc, FlexslewError):
+                raise
+            raise ScenarioError(f"the system cannot be realised by python-control "
+                                f"({' '.join(str(exc).split())}); check num/den or A, B, C, D"
+                                ) from None
 
 
 ControllerSection = Annotated[Union[PIDSection, VSOFCSection, LTISection],
@@ -480,6 +499,7 @@ class Scenario(_Section):
     _source: str = PrivateAttr("<dict>")
     _plant: Any = PrivateAttr(None)
     _shaper: Any = PrivateAttr(None)
+    _derived: frozenset = PrivateAttr(frozenset())
 
     # -- identity ---------------------------------------------------------------------------
     @property
@@ -500,10 +520,11 @@ class Scenario(_Section):
             raise ScenarioError(f"{source}: a scenario must be a TOML table, got "
                                 f"{type(data).__name__}")
         problems = _unknown_keys(data) or _big_ints(data)
+        derived = frozenset()
         if not problems:
             problems = _tuned(data, source)
-            if isinstance(problems, dict):
-                data, problems = problems, []
+            if isinstance(problems, tuple):
+                (data, derived), problems = problems, []
         if not problems:
             try:
                 sc = _scenario_model(cls).model_validate(data)
@@ -516,13 +537,17 @@ class Scenario(_Section):
         if problems:
             raise _error(source, problems)
         sc._source, sc._name = str(source), name or Path(str(source)).stem
+        sc._derived = derived
         sc._check()
         return sc
 
     def updated(self, changes: dict) -> "Scenario":
         """A new scenario with ``changes`` (nested dict, e.g. ``{"reference": {"rigid": True}}``)
         merged into this one's resolved data, validated again."""
-        data = _merge(self.to_data(), changes)
+        data = self.to_data()
+        for sec, key in self._derived:       # derived by tune = true: derived again
+            data.get(sec, {}).pop(key, None)
+        data = _merge(data, changes)
         return Scenario.from_dict(data, source=self.source, name=self.name)
 
     def _check(self):
@@ -710,8 +735,9 @@ def _scenario_model(base):
 
 
 def _tuned(data: dict, source: str):
-    """With ``[controller] tune = true``: ``data`` with the derived gains (and
-    ``reference.bandwidth``, ``reference.damping``) filled in where not given; else ``[]``.
+    """With ``[controller] tune = true``: ``(data with the derived gains and
+    reference.bandwidth, reference.damping filled in where not given, the (section, key) pairs
+    derived)``; else ``[]``. ``Scenario.updated`` derives those keys again.
     What is given is kept; the rest comes from :func:`flexslew.tuning.tune` on the validated
     plant, actuator, slew, disturbance and uncertainty."""
     ctrl = data.get("controller")
@@ -737,16 +763,19 @@ def _tuned(data: dict, source: str):
                      ) from None
     out = dict(data)
     c = dict(ctrl)
+    derived = set()
     for k, v in (t.pid if ctrl["type"] == "pid" else t.vsofc).items():
-        c.setdefault(k, v)
+        if k not in c:
+            c[k] = v
+            derived.add(("controller", k))
     out["controller"] = c
     ref = dict(data.get("reference") or {})
-    if "kp" not in ref:
-        ref.setdefault("bandwidth", t.bandwidth)
-    if "kd" not in ref:
-        ref.setdefault("damping", t.damping)
+    for key, law, v in (("bandwidth", "kp", t.bandwidth), ("damping", "kd", t.damping)):
+        if law not in ref and key not in ref:
+            ref[key] = v
+            derived.add(("reference", key))
     out["reference"] = ref
-    return out
+    return out, frozenset(derived)
 
 
 class _KeyProblem(Exception):
