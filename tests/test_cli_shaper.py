@@ -89,3 +89,20 @@ def test_error_exit_status_and_message():
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert p.returncode == 2
     assert "error:" in p.stderr and "must be > 0" in p.stderr
+
+
+def test_unit_shaper_on_a_grid_has_no_mode_rows():
+    # truth: "none" is the unit shaper (no design mode): its grid table is empty, not a crash
+    res = runner.invoke(app, ["shaper", "none", "--dt", "1"])
+    assert res.exit_code == 0, res.output
+
+
+def test_plant_file_rows_are_that_plants_modes(tmp_path):
+    # truth: issue 12 -- with --plant FILE the table shows that plant's modes and no other
+    f = tmp_path / "p.toml"
+    f.write_text('[plant]\nmodel = "explicit"\nJ = 1200.0\nfrequencies = [0.9, 2.6]\n'
+                 'coupling = [18.0, 6.5]\n')
+    res = runner.invoke(app, ["shaper", "zv:1.0:0.005", "--plant", str(f)])
+    assert res.exit_code == 0, res.output
+    assert "plant mode 2" in res.stdout and "plant mode 3" not in res.stdout
+    assert "3.161" not in res.stdout                  # the paper's modes are not shown

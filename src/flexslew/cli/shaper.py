@@ -185,7 +185,7 @@ def shaper(
         rt = Table(title="Residual at the design modes on the grid")
         for col in ("mode", "on_grid V [%]", "naive rounding V [%]"):
             rt.add_column(col, justify="right")
-        for k in keys:
+        for k in grid["residual"]:         # factors with a mode ("none" has none)
             rt.add_row(k, f"{100 * grid['residual'][k]:.3g}",
                        f"{100 * grid['rounding_residual'][k]:.3g}")
         con.print(rt)
