@@ -961,9 +961,9 @@ def parse_specs(specs, *, vtol: float, freq_error: float = 0.1):
                 raise ShaperError(f"shaper spec {spec!r}: expected robust:OMEGA[:ZETA] "
                                   f"(OMEGA in rad/s)")
             from ._validate import as_float
-            w = as_float(f"OMEGA in {spec!r}", parts[1], error=ShaperError, positive=True,
+            w = as_float(f"OMEGA in {spec!r}", parts[1], error=ShaperError, positive=True, text=True,
                          hint="give the mode frequency in rad/s")
-            z = as_float(f"ZETA in {spec!r}", parts[2], error=ShaperError,
+            z = as_float(f"ZETA in {spec!r}", parts[2], error=ShaperError, text=True,
                          hint="give the damping ratio") if len(parts) == 3 else 0.0
             sh = design_robust(w, z, freq_error=freq_error, vtol=vtol).shaper
         else:
