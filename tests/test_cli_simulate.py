@@ -103,3 +103,23 @@ def test_show_unknown_name_suggests():
     r = subprocess.run([str(FLEXSLEW), "scenarios", "show", "vsofc-sc-tanh"], capture_output=True,
                        text=True, timeout=120)
     assert r.returncode == 2 and "did you mean" in r.stderr
+
+
+def test_simulate_dispatches_a_three_axis_file(tmp_path):
+    # Truth: `flexslew simulate` on a kind = "three-axis" file gives the three-axis loader's own
+    # metrics (flexslew.three_axis.scenario.run_file), and writes its files under --out.
+    import json
+
+    from typer.testing import CliRunner
+
+    from flexslew.cli import app
+    from flexslew.three_axis.scenario import load
+    res = CliRunner().invoke(app, ["simulate", "skew60-vsofc-sc-tanh", "--json",
+                                   "--out", str(tmp_path / "o")])
+    assert res.exit_code == 0, res.output
+    got = json.loads(res.stdout)
+    run = load("skew60-vsofc-sc-tanh")
+    want = run.metrics(run.simulate())
+    assert got["final_pointing_error_rad"] == want["final_pointing_error_rad"]
+    assert {"metrics.json", "scenario.toml", "three_axis.png"} <= {
+        p.name for p in (tmp_path / "o").iterdir()}

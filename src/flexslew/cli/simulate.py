@@ -39,6 +39,10 @@ def simulate(
 
     if fmt not in ("csv", "parquet"):
         raise ScenarioError(f"--format {fmt!r}: must be 'csv' or 'parquet'")
+    from flexslew.three_axis.scenario import is_three_axis
+    if is_three_axis(scenario):          # kind = "three-axis": the three-axis engine
+        _simulate_three_axis(scenario, out, json_out)
+        return
     sc = load_scenario(scenario)
     # the output directory is checked (created, opened) before the run, not after it
     od = OutputDir(out, what="--out") if out is not None else None
@@ -69,6 +73,21 @@ def simulate(
         print_metrics(sc, metrics)
     if written and not json_out:
         typer.echo("wrote " + ", ".join(str(p) for p in written), err=True)
+
+
+def _simulate_three_axis(scenario, out, json_out):
+    """A three-axis scenario (``kind = "three-axis"``, docs/three_axis.md): its metrics, and with
+    ``--out`` its metrics.json, resolved scenario.toml and three_axis.png."""
+    from flexslew.cli._common import dumps
+    from flexslew.three_axis.scenario import run_file
+    metrics = run_file(scenario, out)
+    if json_out:
+        typer.echo(dumps(metrics))
+    else:
+        for k, v in metrics.items():
+            typer.echo(f"{k:32s} {v:.6g}" if isinstance(v, float) else f"{k:32s} {v}")
+    if out is not None and not json_out:
+        typer.echo(f"wrote {out}/metrics.json, scenario.toml, three_axis.png", err=True)
 
 
 def _dpi():
