@@ -284,3 +284,26 @@ def test_worker_with_other_code_is_refused(tmp_path, monkeypatch):
     m = json.loads((tmp_path / "x" / "campaign.json").read_text())
     from flexslew.campaign.definition import code_fingerprint
     assert m["code_sha256"] == code_fingerprint()
+
+
+def test_lti_controller_campaign_compared_with_vsofc_and_replayed(tmp_path):
+    # Truth: a python-control PD + notch given in a scenario file (examples/pd-notch-is.toml)
+    # runs in a campaign beside the VSOFC on the same samples; its manifest stores the state
+    # space as data (no pickle) and replay rebuilds the controller and repeats a row bit for bit;
+    # every row equals a direct simulate of the same draw (via replay's check).
+    from pathlib import Path
+    ex = Path(__file__).resolve().parents[1] / "examples" / "pd-notch-is.toml"
+    out = tmp_path / "lti"
+    r = _cli(["campaign", str(ex), "--compare", "vsofc-sc-is", "--samples", "4",
+              "--chunk-size", "2", "--duration", "4", "--seed", "3", "--out", str(out),
+              "--json"])
+    assert r.exit_code == 0, r.output
+    s = json.loads(r.stdout)
+    assert set(s["per_case"]) == {"pd-notch-is", "vsofc-sc-is"}
+    manifest = json.loads((out / "campaign.json").read_text())
+    ctrl = [c["run"]["controller"] for c in manifest["cases"]]
+    assert {c["type"] for c in ctrl} == {"LTIController", "VSOFC"}
+    for i in (0, 3):
+        r2 = _cli(["campaign", "replay", str(out), str(i), "--case", "pd-notch-is", "--json"])
+        assert r2.exit_code == 0, r2.output
+        assert json.loads(r2.stdout)["identical_to_row"] is True

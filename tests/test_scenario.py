@@ -324,3 +324,24 @@ def test_strict_values_round_trip(tmp_path):
     assert sc.seed == 2**63 - 1 and sc.build().seed == 2**63 - 1
     assert sc.controller.lam == 1.0 and sc.reference.rigid is False
     assert tomllib.loads(sc.resolved_toml())["seed"] == 2**63 - 1
+
+
+def test_lti_section_with_two_inputs_realises_both_transfer_functions():
+    # Truth: python-control's own SISO transfer functions num_i/den evaluated at test points;
+    # the two-input [e, e'] system the loader builds (without Slycot) must have the same
+    # frequency response from each input.
+    import control
+
+    import tomllib
+    from pathlib import Path
+
+    from flexslew.scenario import load_scenario
+    path = Path(__file__).resolve().parents[1] / "examples" / "pd-notch-is.toml"
+    run = load_scenario(str(path)).build()
+    sys_ = run.controller.system
+    doc = tomllib.loads(path.read_text())["controller"]
+    for s in (0.3j, 1.0 + 2.0j, 3.694j, 20j):
+        g = np.asarray(sys_(s)).reshape(-1)
+        for i, n in enumerate(doc["num"]):
+            want = complex(control.tf(n, doc["den"])(s))
+            assert abs(g[i] - want) <= 1e-10 * max(1.0, abs(want))

@@ -292,7 +292,15 @@ class LTISection(_Section):
                         f"den's {order(self.den)}: the controller is not proper (a pure "
                         f"derivative cannot be run); use inputs [e, e'] for derivative action "
                         f"or add a pole")
-            return control.tf([list(nums)], [[list(self.den)] * len(nums)])
+            if len(nums) == 1:
+                return control.tf(list(nums[0]), list(self.den))
+            # two inputs sharing one denominator: realise the single-input, two-output dual with
+            # SciPy's tf2ss and transpose it (python-control's MIMO tf -> ss needs Slycot)
+            from scipy.signal import tf2ss
+            m = len(self.den)
+            padded = [[0.0] * (m - len(n)) + list(n) for n in nums]
+            A, B, C, D = tf2ss(padded, list(self.den))
+            return control.ss(A.T, C.T, B.T, D.T)
         if not ss:
             raise ScenarioError("the system is missing: give num and den, or A, B, C, D (or D "
                                 "alone, a static gain)")

@@ -20,6 +20,8 @@ import hashlib
 import json
 import math
 
+import numpy as np
+
 from ..errors import CampaignError, FlexslewError
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "encode_run", "decode_run", "campaign_id",
@@ -46,10 +48,12 @@ def campaign_id(manifest: dict) -> str:
 def _classes():
     from ..actuator import Actuator, Sensors
     from ..controllers import VSOFC, PIDAntiWindup
+    from ..controllers.lti import LTIController
     from ..disturbance import Disturbance
     from ..reference import ReferenceModel
     from ..uncertainty import Uncertainty
-    return {"controller": {"PIDAntiWindup": PIDAntiWindup, "VSOFC": VSOFC},
+    return {"controller": {"PIDAntiWindup": PIDAntiWindup, "VSOFC": VSOFC,
+                           "LTIController": _lti_from_data},
             "reference": ReferenceModel, "actuator": Actuator, "disturbance": Disturbance,
             "uncertainty": Uncertainty, "sensors": Sensors}
 
@@ -73,13 +77,19 @@ def encode_run(run) -> dict:
     """A RunSpec as plain data (the manifest's ``cases[i].run``)."""
     cls = _classes()
     ctrl = type(run.controller).__name__
-    if cls["controller"].get(ctrl) is not type(run.controller):
-        raise CampaignError(f"controller {ctrl}: a campaign stores PIDAntiWindup or VSOFC "
-                            f"controllers only")
+    from ..controllers.lti import LTIController
+    if ctrl == "LTIController" and type(run.controller) is LTIController:
+        fields = _lti_to_data(run.controller)
+    elif cls["controller"].get(ctrl) is type(run.controller):
+        fields = _fields(run.controller)
+    else:
+        raise CampaignError(f"controller {ctrl}: a campaign stores PIDAntiWindup, VSOFC or "
+                            f"LTIController controllers only (a Python controller is code, "
+                            f"which a campaign directory must not carry)")
     plant = run.plant.to_dict()
     plant["name"] = run.plant.name
     d = {"plant": _plain_dict(plant),
-         "controller": {"type": ctrl, **_fields(run.controller)},
+         "controller": {"type": ctrl, **fields},
          "reference": _fields(run.reference),
          "shaper": None if run.shaper is None else _plain_dict(
              {k: v for k, v in run.shaper.to_dict().items() if k != "duration"}),
@@ -88,6 +98,38 @@ def encode_run(run) -> dict:
          "duration": float(run.duration), "dt": float(run.dt), "seed": int(run.seed),
          "name": str(run.name)}
     return d
+
+
+_LTI_OPTIONS = ("inputs", "method", "feedforward", "anti_windup", "label")
+
+
+def _lti_to_data(c) -> dict:
+    """An LTIController as data: its state space (A, B, C, D as nested lists, dt: 0 for a
+    continuous system) and its options. Rebuilt by :func:`_lti_from_data`."""
+    ss = c._ss
+    sys_ = {k: np.asarray(getattr(ss, k), dtype=float).tolist() for k in "ABCD"}
+    sys_["dt"] = 0.0 if ss.dt in (0, None) else float(ss.dt)
+    return {"system": sys_, **{k: _plain(getattr(c, k)) for k in _LTI_OPTIONS}}
+
+
+def _lti_from_data(system=None, **options):
+    from ..controllers.lti import LTIController, _control
+    if not isinstance(system, dict) or set(system) != {"A", "B", "C", "D", "dt"}:
+        raise CampaignError("controller.system: must be a table of A, B, C, D and dt")
+    unknown = sorted(set(options) - set(_LTI_OPTIONS))
+    if unknown:
+        raise CampaignError(f"controller: unknown key(s) {unknown}")
+    dt = system["dt"]
+    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not (
+            math.isfinite(dt) and dt >= 0):
+        raise CampaignError(f"controller.system.dt = {_short(dt)}: must be 0 (continuous) or "
+                            f"the sample period in s")
+    try:
+        mats = [np.asarray(system[k], dtype=float) for k in "ABCD"]
+        ss = _control().ss(*mats, dt) if dt else _control().ss(*mats)
+    except (TypeError, ValueError) as exc:
+        raise CampaignError(f"controller.system: not a state space ({exc})") from None
+    return LTIController(system=ss, **options)
 
 
 def _plain_dict(d: dict) -> dict:
