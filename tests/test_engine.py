@@ -264,9 +264,10 @@ def test_tanh_approaches_sign_as_beta_grows(compensator):
 def test_seed_reproducible_and_distinct():
     # Truth: the randomness convention (docs/develop.md): default_rng(seed), stored with the result.
     c = VSOFC(**VS, compensator=True, switching="tanh")
-    a = simulate(PLANT, c, duration=5.0, dt=1e-3, seed=11)
-    b = simulate(PLANT, c, duration=5.0, dt=1e-3, seed=11)
-    d = simulate(PLANT, c, duration=5.0, dt=1e-3, seed=12)
+    dist = Disturbance.paper()
+    a = simulate(PLANT, c, duration=5.0, dt=1e-3, seed=11, disturbance=dist)
+    b = simulate(PLANT, c, duration=5.0, dt=1e-3, seed=11, disturbance=dist)
+    d = simulate(PLANT, c, duration=5.0, dt=1e-3, seed=12, disturbance=dist)
     assert a == b and a.seed == 11
     assert np.array_equal(a.disturbance,
                           0.1 * np.random.default_rng(11).standard_normal(a.t.size))

@@ -824,7 +824,7 @@ def test_a_hold_longer_than_the_run_is_one_draw_held_throughout():
     # Red-team example: hold = 1e300 s used to try to repeat one draw 1e302 times. A hold at
     # least as long as the run is one N(0, 1) draw held over every sample: the first draw of
     # the same seeded stream, times the amplitude.
-    d = Disturbance(amplitude=0.1, hold=1e300)
+    d = Disturbance(kind="gaussian", amplitude=0.1, hold=1e300)
     seq = d.sequence(100, 0.01, np.random.default_rng(5))
     first = 0.1 * np.random.default_rng(5).standard_normal(1)[0]
     assert np.all(seq == seq[0]) and seq[0] == pytest.approx(first, rel=1e-15)

@@ -277,6 +277,7 @@ def test_disturbance_after_arithmetic():
     with pytest.raises(SimulationError, match="frequency"):
         Disturbance(kind="sinusoid", frequency=1e308).sequence(1000, 0.01, None)
     with pytest.raises(SimulationError, match="amplitude"):
-        Disturbance(amplitude=1.7e308).sequence(1000, 0.01, np.random.default_rng(0))
+        Disturbance(kind="gaussian", amplitude=1.7e308).sequence(1000, 0.01,
+                                                                 np.random.default_rng(0))
     with pytest.raises(SimulationError, match="rng"):
-        Disturbance().sequence(10, 0.01, None)
+        Disturbance.paper().sequence(10, 0.01, None)

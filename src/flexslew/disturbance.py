@@ -18,12 +18,13 @@ class Disturbance:
 
     Parameters
     ----------
-    kind : {"gaussian", "none", "constant", "sinusoid"}, default "gaussian"
+    kind : {"none", "gaussian", "constant", "sinusoid"}, default "none"
         ``gaussian``: ``amplitude * N(0, 1)``, i.i.d., each draw held for ``hold`` seconds
         (the paper's Eq. 48; the hold period is the project's choice, SPEC Sec. 6).
         ``constant``: ``amplitude``. ``sinusoid``: ``amplitude sin(frequency t + phase)``.
     amplitude : float, default 0.1
-        ``d_max`` of Eq. 48 (standard deviation for ``gaussian``), N m.
+        ``d_max`` of Eq. 48 (standard deviation for ``gaussian``), N m; the default is the
+        paper's, used when a kind is chosen without an amplitude.
     hold : float or None, default None
         Hold period of each Gaussian draw, s; ``None`` holds over one controller sample. It must
         be a multiple of the sample period, unless it is at least as long as the run: then one
@@ -32,9 +33,13 @@ class Disturbance:
         Angular frequency of the sinusoid, rad/s.
     phase : float, default 0.0
         Phase of the sinusoid, rad.
+
+    The default is no disturbance: the paper's ``0.1 N(0, 1)`` N m (Eq. 48) belongs to the
+    paper's cases (:meth:`paper`, and ``[disturbance]`` in the shipped case files), not to
+    anyone else's spacecraft (issue 12: it was half of a 0.2 N m wheel).
     """
 
-    kind: str = "gaussian"
+    kind: str = "none"
     amplitude: float = 0.1
     hold: float | None = None
     frequency: float = 1.0
@@ -56,6 +61,11 @@ class Disturbance:
     @classmethod
     def none(cls) -> "Disturbance":
         return cls(kind="none", amplitude=0.0)
+
+    @classmethod
+    def paper(cls) -> "Disturbance":
+        """The paper's disturbance, Eq. 48: ``0.1 N(0, 1)`` N m held over one sample."""
+        return cls(kind="gaussian", amplitude=0.1)
 
     def sequence(self, steps: int, dt: float, rng: np.random.Generator | None, *,
                  out: np.ndarray | None = None) -> np.ndarray:

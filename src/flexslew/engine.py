@@ -362,7 +362,7 @@ def simulate(plant: FlexibleSpacecraft, controller, *, reference: ReferenceModel
     actuator : Actuator, optional
         Default ``Actuator()``: +-0.5 N m, no lag, no rate limit.
     disturbance : Disturbance, optional
-        Default ``Disturbance()``: ``0.1 N(0,1)`` N m held over one sample (Eq. 48).
+        Default ``Disturbance()``: none (``Disturbance.paper()`` is Eq. 48's 0.1 N(0,1) N m).
     uncertainty : Uncertainty, optional
         Default none: the true plant is the nominal one, ``D_B = 0``.
     sensors : Sensors, optional
