@@ -262,6 +262,9 @@ def measure(short: float, repeat: int):
     res["kernel_over_bare"] = res["ns_per_step"] / res["bare_ns_per_step"]
     res["kernel_over_bare_closed"] = res["ns_per_step"] / res["bare_closed_ns_per_step"]
     res["simulate_ns_per_step"] = res["flexslew_s"] / steps * 1e9
+    # the whole simulate() call against its compiled loop alone (issue 13: target <= 1.5)
+    res["simulate_over_kernel"] = res["simulate_ns_per_step"] / res["ns_per_step"]
+    res["load_average"] = list(os.getloadavg())
 
     # the baselines
     pc_go, n1 = run_python_control(c, t)
@@ -316,6 +319,7 @@ def measure(short: float, repeat: int):
     res["errors"] = errors
     res["steps"] = steps
     res["python_control_default_tolerances"] = "RK45 rtol 1e-3 atol 1e-6"
+    res["load_average_end"] = list(os.getloadavg())
     return res
 
 
@@ -506,6 +510,8 @@ def show(res):
                f"{res['kernel_over_bare']:.1f}", f"{res['bare_closed_ns_per_step']:.1f}",
                f"{res['kernel_over_bare_closed']:.1f}", f"{res['simulate_ns_per_step']:.1f}")
     con.print(tk)
+    con.print(f"simulate() / kernel = {res['simulate_over_kernel']:.2f} (target <= 1.5); load "
+              f"average {res['load_average'][0]:.2f} at the warm timing")
     td = Table(title="sample-and-hold error against the continuous loop (4 ms grid)")
     td.add_column("dt, s", justify="right")
     td.add_column("max |theta| err, rad", justify="right")
@@ -534,12 +540,15 @@ def main(argv=None):
                          "/path/to/main/src) in the same run: builtin_over_baseline")
     ap.add_argument("--builtins-only", action="store_true",
                     help="only the per-step cost of the built-in controllers")
+    ap.add_argument("--no-builtins", action="store_true",
+                    help="skip the per-step cost of the built-in controllers (a shorter run)")
     args = ap.parse_args(argv)
     if args.builtins_only:
         print(json.dumps(builtins_side_by_side(args.baseline), indent=2))
         return
     res = measure(args.short, args.repeat)
-    res.update(builtins_side_by_side(args.baseline))
+    if not args.no_builtins:
+        res.update(builtins_side_by_side(args.baseline))
     if args.json:
         print(json.dumps(res, indent=2))
     else:

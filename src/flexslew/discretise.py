@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import eig, eigh, expm
 
+from ._cache import LRU, frozen, plant_key
 from ._validate import as_float
 from .errors import SimulationError
 from .model import FlexibleSpacecraft
@@ -79,6 +80,30 @@ def modal_zoh(plant: FlexibleSpacecraft, dt: float) -> ModalZOH:
             f"the modal transformation leaves the floating-point range; give plant data of a "
             f"realistic size")
     return z
+
+
+#: Exact ZOHs kept between runs (a ModalZOH is about 2 kB): see :func:`cached_modal_zoh`.
+_ZOH_CACHE = LRU(256, "modal_zoh")
+
+
+def cached_modal_zoh(plant: FlexibleSpacecraft, dt: float) -> ModalZOH:
+    """:func:`modal_zoh`, kept in a bounded cache keyed on the plant's values and ``dt``.
+
+    The returned object is shared between callers: its arrays are read-only. A plant of a
+    subclass of ``FlexibleSpacecraft`` is not cached (it may compute its matrices differently).
+    """
+    key = plant_key(plant) if isinstance(plant, FlexibleSpacecraft) else None
+    if key is not None:
+        dt = as_float("dt", dt, error=SimulationError, positive=True,
+                      hint="the sample period in s")
+        key = (key, np.float64(dt).tobytes())
+
+    def make():
+        z = modal_zoh(plant, dt)
+        for a in (z.Phi, z.Gam, z.T, z.Cth, z.Crt, z.Q):
+            frozen(a)
+        return z
+    return _ZOH_CACHE.get(key, make)
 
 
 def _modal_zoh(plant: FlexibleSpacecraft, dt: float) -> ModalZOH:

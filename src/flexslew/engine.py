@@ -14,16 +14,17 @@ from typing import Sequence
 
 import numpy as np
 
+from ._cache import LRU, plant_key, reference_key, shaper_key
 from ._validate import _short, as_float, as_int
 from .actuator import Actuator, Sensors
 from .controllers import REGISTRY, Signals, kinds
-from .discretise import modal_zoh
+from .discretise import cached_modal_zoh
 from .disturbance import Disturbance
 from .errors import ControllerError, DivergenceError, SimulationError
 from .metrics import METRIC_KEYS, RESIDUAL_AFTER
 from .model import FlexibleSpacecraft
 from .reference import ReferenceModel
-from .result import SimResult
+from .result import PhysicalSeries, SimResult
 from .uncertainty import Uncertainty
 
 __all__ = ["simulate", "simulate_batch", "Sample", "BatchResult", "steps_for"]
@@ -161,6 +162,36 @@ def _shaped_command(shaper, target: float, steps: int, dt: float) -> np.ndarray:
     return r
 
 
+#: Shaped commands with their reference trajectories, kept between runs: (plant, reference,
+#: shaper, steps, dt) -> the four arrays. Entries of more than REF_CACHE_STEPS samples are not
+#: kept (four float64 series each: at most 4 x 16 MB).
+_REF_CACHE = LRU(4, "reference")
+REF_CACHE_STEPS = 500_000
+#: The time grids ``arange(steps + 1) * dt`` of recent runs (the result gets a copy).
+_TIMES = LRU(4, "times")
+
+
+def _reference_arrays(nominal, reference, shaper, steps: int, dt: float) -> dict:
+    """``theta_m``, ``theta_m_rate``, ``T_m`` and the shaped command ``r_s`` of a run.
+
+    The arrays may be shared with other runs (the cache): the kernel only reads them, and
+    :func:`simulate` hands copies to its result.
+    """
+    key = None
+    if steps <= REF_CACHE_STEPS:
+        parts = (plant_key(nominal), reference_key(reference),
+                 ("unshaped",) if shaper is None else shaper_key(shaper))
+        if all(k is not None for k in parts):
+            key = (*parts, steps, np.float64(dt).tobytes())
+
+    def make():
+        rs = _shaped_command(shaper, reference.target, steps, dt)
+        ref = reference.trajectory(nominal, rs, dt)
+        ref["r_s"] = rs
+        return ref
+    return _REF_CACHE.get(key, make)
+
+
 def _prepare_common(nominal, controller, reference, shaper, duration, dt):
     if not isinstance(nominal, FlexibleSpacecraft):
         raise SimulationError(f"plant = {_short(nominal)}: must be a FlexibleSpacecraft")
@@ -172,9 +203,7 @@ def _prepare_common(nominal, controller, reference, shaper, duration, dt):
         raise SimulationError(f"reference = {_short(reference)}: must be a "
                               f"flexslew.ReferenceModel or None (the paper's default)")
     _check_shaper(shaper)
-    rs = _shaped_command(shaper, reference.target, steps, dt)
-    ref = reference.trajectory(nominal, rs, dt)
-    ref["r_s"] = rs
+    ref = _reference_arrays(nominal, reference, shaper, steps, dt)
     b_hat = nominal.nominal_input_gain()
     cp = np.ascontiguousarray(controller.as_array(b_hat, dt), dtype=float)
     return steps, reference, ref, cp
@@ -202,12 +231,8 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
     Crt = np.empty((2 * nb, B))
     Q = np.empty((2 * nb, 2 * nb, B))
     zohs = []
-    cache = {}
     for j, p in enumerate(plants):
-        key = id(p)
-        if key not in cache:
-            cache[key] = modal_zoh(p, dt)
-        z = cache[key]
+        z = cached_modal_zoh(p, dt)      # shared, read-only: copied into the batch arrays
         zohs.append(z)
         Phi[:, :, j], Gam[:, j], Cth[:, j], Crt[:, j], Q[:, :, j] = z.Phi, z.Gam, z.Cth, z.Crt, z.Q
     umin = np.array([s.actuator.limits[0] for s in samples])
@@ -219,7 +244,8 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
     if len(wdb) > 1:
         raise SimulationError("input_gain_frequency must be the same in every sample of a batch")
     wdb = wdb.pop() if wdb else 0.0
-    sinDB = np.sin(wdb * np.arange(steps + 1) * dt)
+    # sin(0 k dt) = 0 exactly: no D_B(t) term in any sample needs no sines
+    sinDB = np.sin(wdb * np.arange(steps + 1) * dt) if wdb else np.zeros(steps + 1)
     rows = np.empty((B, steps + 1))          # one contiguous row per sample, drawn in place
     has_noise = any(s.sensors.noisy for s in samples)
     nshape = (B, steps + 1) if has_noise else (B, 1)
@@ -404,19 +430,20 @@ def simulate(plant: FlexibleSpacecraft, controller, *, reference: ReferenceModel
             f"non-finite; last finite state [theta, q..., theta', q'...] = "
             f"{np.array2string(x, precision=4)}; check the gains, dt and the plant")
     n1 = plant.n_modes + 1
-    from ._kernels import modal_to_physical    # compiled: no BLAS thread start-up per run
+    # q, q_rate: computed from the recorded modal states when first read (SimResult)
     Tx = r["zohs"][0].T
     rows = np.r_[1:n1, n1 + 1:2 * n1]
-    X = modal_to_physical(np.ascontiguousarray(r["out_xi"][:, :, 0]),
-                          np.ascontiguousarray(Tx[rows].T))
-    q, q_rate = X[:, :n1 - 1], X[:, n1 - 1:]
+    phys = PhysicalSeries(np.ascontiguousarray(r["out_xi"][:, :, 0]),
+                          np.ascontiguousarray(Tx[rows].T), n1 - 1)
     th, rt, Tc, T, S, g, E = (o[:, 0] for o in r["outs"])
-    t = np.arange(steps + 1) * dt
+    t = _TIMES.get((steps, np.float64(dt).tobytes()) if steps <= REF_CACHE_STEPS else None,
+                   lambda: np.arange(steps + 1) * dt).copy()
+    ref = r["ref"]                  # possibly shared with other runs (cache): the result copies
     return SimResult(
-        t=t, theta=th, theta_rate=rt, q=q, q_rate=q_rate,
+        t=t, theta=th, theta_rate=rt, q=phys, q_rate=phys,
         torque_command=Tc, torque=T, S=S, gamma=g, energy=E,
-        theta_ref=r["ref"]["theta_m"], theta_ref_rate=r["ref"]["theta_m_rate"],
-        torque_ref=r["ref"]["T_m"], command=r["ref"]["r_s"], disturbance=r["dist"][:, 0],
+        theta_ref=ref["theta_m"].copy(), theta_ref_rate=ref["theta_m_rate"].copy(),
+        torque_ref=ref["T_m"].copy(), command=ref["r_s"].copy(), disturbance=r["dist"][:, 0],
         plant=plant, true_plant=r["plants"][0], controller=controller,
         reference=r["reference"], shaper=shaper, actuator=sample.actuator,
         disturbance_model=sample.disturbance, uncertainty=sample.uncertainty,

@@ -10,12 +10,55 @@ import numpy as np
 from .metrics import METRIC_KEYS, compute_metrics, evaluate
 
 
+class PhysicalSeries:
+    """The physical modal series ``q``, ``q_rate`` of a run, not yet computed: ``x = T xi``
+    from the recorded modal states ``xi`` (``(steps + 1, 2 nb)``) and ``Tt`` (the rows of the
+    modal transformation for ``q`` and ``q'``, transposed). :class:`SimResult` computes them on
+    the first read of either (``_kernels.modal_to_physical``, the engine's own arithmetic)."""
+
+    __slots__ = ("xi", "Tt", "n")
+
+    def __init__(self, xi: np.ndarray, Tt: np.ndarray, n: int):
+        self.xi, self.Tt, self.n = xi, Tt, int(n)
+
+    def compute(self) -> tuple[np.ndarray, np.ndarray]:
+        from ._kernels import modal_to_physical
+
+        X = modal_to_physical(self.xi, self.Tt)
+        return X[:, :self.n], X[:, self.n:]
+
+
+class _Lazy:
+    """A data descriptor for the ``q`` / ``q_rate`` fields: the value given to the constructor
+    is kept; a :class:`PhysicalSeries` is replaced by both arrays on the first read."""
+
+    def __init__(self, name: str):
+        self.name = name
+
+    def __get__(self, obj, cls=None):
+        if obj is None:
+            return self
+        d = obj.__dict__
+        v = d[self.name]
+        if isinstance(v, PhysicalSeries):
+            q, q_rate = v.compute()
+            for name, arr in (("q", q), ("q_rate", q_rate)):
+                if d.get(name) is v:
+                    d[name] = arr
+            v = d[self.name]
+        return v
+
+    def __set__(self, obj, value):     # only the dataclass __init__ (frozen otherwise)
+        obj.__dict__[self.name] = value
+
+
 @dataclass(frozen=True, eq=False)
 class SimResult:
     """Time series (time along axis 0) of a simulated slew, and everything that produced it.
 
     Series: ``t`` (s), ``theta``, ``theta_rate`` (rad, rad/s), ``q``, ``q_rate``
-    (``(steps + 1, n_modes)``), ``torque_command``, ``torque`` (applied, N m), ``S`` (switching
+    (``(steps + 1, n_modes)``; computed from the recorded modal states on first read),
+    ``torque_command``, ``torque`` (applied, N m), ``S`` (switching
     function; NaN for PID), ``gamma`` (compensator state), ``energy`` (``E = q'^T q' + q^T K_qq q``
     over all modes of the true plant), the reference (``theta_ref``, ``theta_ref_rate``,
     ``torque_ref``), the (shaped) ``command`` and the ``disturbance`` torque.
@@ -117,3 +160,8 @@ class SimResult:
             return NotImplemented
         return all(np.array_equal(getattr(self, f.name), getattr(other, f.name), equal_nan=True)
                    for f in fields(self) if isinstance(getattr(self, f.name), np.ndarray))
+
+
+# q and q_rate: lazy fields (the engine passes a PhysicalSeries; any caller may pass arrays)
+SimResult.q = _Lazy("q")
+SimResult.q_rate = _Lazy("q_rate")

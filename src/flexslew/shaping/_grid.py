@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from .._cache import LRU, shaper_key
 from .._validate import as_float
 from ..errors import ShaperError
 from ._core import Shaper, damped_factor, residual_phasor
@@ -137,9 +138,20 @@ def _nonneg_polish(C, b, x0, x):
     return None
 
 
+#: On-grid realisations kept between calls (a Shaper is immutable, so it is shared as is).
+_GRID_CACHE = LRU(64, "on_grid")
+
+
 def realise_on_grid(shaper: Shaper, dt) -> Shaper:
-    """See :meth:`Shaper.on_grid`."""
+    """See :meth:`Shaper.on_grid`. Kept in a bounded cache keyed on the shaper's exact values
+    (times, amplitudes, modes, label) and ``dt``; the result is an immutable ``Shaper``."""
     dt = check_dt(shaper, dt)
+    key = shaper_key(shaper)
+    return _GRID_CACHE.get(None if key is None else (key, np.float64(dt).tobytes()),
+                           lambda: _realise(shaper, dt))
+
+
+def _realise(shaper: Shaper, dt: float) -> Shaper:
     t, A = shaper.times, shaper.amplitudes
     u = t / dt
     lo = np.floor(u + 1e-9)
