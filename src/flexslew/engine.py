@@ -3,6 +3,9 @@
 Digital controller sampled at ``dt`` with zero-order hold; the true plant between samples
 integrated exactly (matrix exponential, in block-diagonal modal form, see ``discretise.py``).
 The loop itself is compiled (``_kernels.closed_loop``); a single run is a batch of one.
+What does not change between runs with the same plant, shaper, reference and ``dt`` (the ZOH,
+the on-grid shaper, the shaped command and reference trajectory) is kept in small bounded
+caches keyed on those values (``_cache.py``); ``SimResult.q``/``q_rate`` are built on first read.
 """
 
 from __future__ import annotations
