@@ -18,7 +18,8 @@ from flexslew import ControllerError, FlexslewError, PIDAntiWindup, VSOFC
     (dict(delta_B=-0.1), r"delta_B = -0\.1: must be >= 0"),
     (dict(H=-1.0), r"H = -1\.0: must be >= 0"),
     (dict(a=float("nan")), r"a = nan: must be finite"),
-    (dict(switching="sgn"), r"switching = 'sgn': must be 'sign' or 'tanh'"),
+    (dict(switching="sgn"), r"switching = 'sgn': must be 'sign' or 'tanh' or 'sat'"),
+    (dict(switching="sat", phi=0.0), r"phi = 0\.0: must be > 0"),
     (dict(lam="fast"), r"lam = 'fast': must be a real number"),
 ])
 def test_vsofc_refuses_parameters_violating_the_paper(kw, match):
@@ -56,6 +57,8 @@ def test_engine_parameter_arrays():
               feedforward=False)
     assert list(c.as_array(b_hat)) == pytest.approx(
         [0.7, 1.5, 0.1, 0.2, 0.3, 0.4, 0.03, 2.0, 1.0, 30.0, 1.0, 0.8, 0.9, 0.0, 20.0, 0.05])
+    sat = VSOFC(switching="sat", phi=0.04).as_array(b_hat)
+    assert (sat[8], sat[9]) == (2.0, 25.0)              # the sat code and the slope 1 / phi
     p = PIDAntiWindup(kp=1.0, ki=0.1, kd=5.0, tracking_time=4.0)
     assert list(p.as_array(b_hat)[:4]) == [1.0, 0.1, 5.0, 0.25]
     assert PIDAntiWindup(anti_windup=False).as_array(b_hat)[3] == 0.0
@@ -64,6 +67,7 @@ def test_engine_parameter_arrays():
 def test_names():
     assert VSOFC().name == "VSOFC"
     assert VSOFC(compensator=True, switching="tanh").name == "VSOFC + SC (tanh)"
+    assert VSOFC(compensator=True, switching="sat").name == "VSOFC + SC (sat)"
     assert PIDAntiWindup().name == "PID + AWC"
     assert PIDAntiWindup(anti_windup=False).name == "PID"
 
@@ -79,16 +83,19 @@ from flexslew.controllers.base import KERNEL_CODES  # noqa: E402
 
 
 def test_registry_holds_the_shipped_controllers():
-    from flexslew.controllers import LTIController
-    assert set(REGISTRY) == {"pid", "vsofc", "lti"} and kinds() == ["lti", "pid", "vsofc"]
+    from flexslew.controllers import LTIController, SuperTwisting
+    assert set(REGISTRY) == {"pid", "vsofc", "lti", "super_twisting"}
+    assert kinds() == ["lti", "pid", "super_twisting", "vsofc"]
     assert get("pid") is PIDAntiWindup and get("vsofc") is VSOFC and get("lti") is LTIController
+    assert get("super_twisting") is SuperTwisting
     for kind, cls in REGISTRY.items():
         assert cls.kind == kind and issubclass(cls, Controller)
 
 
 def test_kernel_codes_match_the_kernel():
     from flexslew import _kernels as K
-    assert KERNEL_CODES == {K.PID: "pid", K.VSOFC: "vsofc", K.LTI: "lti", K.PYTHON: "python"}
+    assert KERNEL_CODES == {K.PID: "pid", K.VSOFC: "vsofc", K.LTI: "lti", K.PYTHON: "python",
+                            K.STA: "super_twisting"}
     assert set(K._LAWS) == set(KERNEL_CODES)
     assert {cls.code for cls in REGISTRY.values()} == set(KERNEL_CODES) - {K.PYTHON}
 
@@ -96,7 +103,8 @@ def test_kernel_codes_match_the_kernel():
 @pytest.mark.parametrize("kind, near", [("vsofk", "vsofc"), ("PID", "pid"), ("pd", "pid")])
 def test_unknown_kind_names_the_nearest(kind, near):
     with pytest.raises(ControllerError, match=rf"type = '{kind}': not a registered controller "
-                                              rf"\(registered: lti, pid, vsofc\); did you mean "
+                                              rf"\(registered: lti, pid, super_twisting, vsofc\); "
+                                              rf"did you mean "
                                               rf"'{near}'\?"):
         get(kind)
     with pytest.raises(ControllerError, match=r"type = 3: not a registered"):
@@ -131,9 +139,9 @@ def test_register_refuses_malformed_classes():
         kind = "nolaw"
         code = 7
     with pytest.raises(ControllerError, match=r"NoLaw\.code = 7: must name a law of the "
-                                              r"compiled kernel, one of \[0, 1, 2, 3\]"):
+                                              r"compiled kernel, one of \[0, 1, 2, 3, 4\]"):
         register(NoLaw)
-    assert set(REGISTRY) == {"pid", "vsofc", "lti"}   # nothing half-registered
+    assert set(REGISTRY) == {"pid", "vsofc", "lti", "super_twisting"}   # nothing half-registered
 
 
 _VARIANTS = [

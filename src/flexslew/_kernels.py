@@ -16,6 +16,12 @@ PID = 0
 VSOFC = 1
 LTI = 2
 PYTHON = 3
+STA = 4
+
+# VSOFC switching functions (cp[8]; controllers/vsofc.py)
+SW_SIGN = 0
+SW_TANH = 1
+SW_SAT = 2
 
 #: first slot of the LTI controller's matrices in its parameter array (controllers/lti.py)
 LTI_HEAD = 16
@@ -163,7 +169,7 @@ def _py_update(slot, s, uc, T):
 @njit(cache=True, nogil=True)
 def _params(cp):
     """The controller parameters of ``cp`` as scalars (layout: controllers/*.as_array)."""
-    return (cp[0], cp[1], cp[2], cp[3], cp[4], cp[5], cp[6], cp[7], cp[8] > 0.5, cp[9],
+    return (cp[0], cp[1], cp[2], cp[3], cp[4], cp[5], cp[6], cp[7], int(cp[8]), cp[9],
             cp[10] > 0.5, cp[11], cp[13], cp[14], cp[15])
 
 
@@ -173,15 +179,36 @@ def _params(cp):
 # another file would be served stale (docs/develop.md, "Numba cache").
 
 @njit(inline="always")
-def _control(ctype, use_tanh, comp, P, cp, xc, s, y_th, y_rt, rs, thm, thdm, Tm, c0, c1):
+def _sign(z):
+    return 1.0 if z > 0.0 else (-1.0 if z < 0.0 else 0.0)
+
+
+@njit(inline="always")
+def _switch(swc, slope, z):
+    """The VSOFC's switching function: ``sign(z)``, ``tanh(beta z)`` or ``sat(z / phi)``
+    (``slope`` is ``beta`` or ``1 / phi``)."""
+    if swc == SW_TANH:
+        return math.tanh(slope * z)
+    if swc == SW_SAT:
+        v = slope * z
+        return 1.0 if v > 1.0 else (-1.0 if v < -1.0 else v)
+    return _sign(z)
+
+
+@njit(inline="always")
+def _control(ctype, swc, comp, P, cp, xc, s, y_th, y_rt, rs, thm, thdm, Tm, c0, c1):
     """The law: ``(u_c, e, S, aux)`` from the measured hub angle and rate and the reference.
 
-    ``c0, c1`` the controller's states (PID: the integral, unused; VSOFC: ``w``, ``gamma``).
-    ``use_tanh`` and ``comp`` are the VSOFC's switches, passed apart from ``P`` so that a caller
-    may pass them as constants (the batch loop does: one specialised loop per case).
+    ``c0, c1`` the controller's states (PID: the integral, unused; VSOFC: ``w``, ``gamma``;
+    super-twisting: ``v``, ``gamma``).
+    ``swc`` (the VSOFC's switching function, ``SW_*``) and ``comp`` (the compensator) are
+    passed apart from ``P`` so that a caller may pass them as constants (the batch loop does:
+    one specialised loop per case).
     PID (pid.py): ``e = r_s - theta``, ``u_c = kp e + I - kd theta'``. VSOFC (vsofc.py,
     Eqs. 23, 30, 39, 41b): ``S = e' + lam e``, ``k = (H w + Pi |S| + delta_bar + eta) /
     (1 - delta_B)``, ``u_c = ff T_m - (k sw(S - gamma) + sigma gamma) / b_hat``.
+    Super-twisting (sliding_modes.py): ``z = S - gamma`` (or ``S``), ``u_c = ff T_m -
+    (k1 |z|^(1/2) sign(z) + v + sigma gamma) / b_hat``; aux carries ``sign(z)`` to _update.
     """
     p0, p1, p2, p3, Hg, Pig, kconst, inv1m, _, beta, _, sigma, ff, inv_bhat, bhat = P
     if ctype == PID:
@@ -207,15 +234,20 @@ def _control(ctype, use_tanh, comp, P, cp, xc, s, y_th, y_rt, rs, thm, thdm, Tm,
         uc, r1, r2 = _py_output(int(p0), s, y_th, y_rt, rs, thm, thdm, Tm)
         xc[0, s] = r2
         return uc, 0.0, r1, 0.0
+    if ctype == STA:
+        e = y_th - thm
+        Sval = (y_rt - thdm) + p0 * e
+        z = Sval - c1 if comp else Sval
+        sg = _sign(z)
+        uc = ff * Tm - inv_bhat * (p1 * math.sqrt(abs(z)) * sg + c0
+                                   + (sigma * c1 if comp else 0.0))
+        return uc, e, Sval, sg
     e = y_th - thm
     Sval = (y_rt - thdm) + p0 * e
     absS = abs(Sval)
     kg = (Hg * c0 + Pig * absS + kconst) * inv1m
     z = Sval - c1 if comp else Sval
-    if use_tanh:
-        sw = math.tanh(beta * z)
-    else:
-        sw = 1.0 if z > 0.0 else (-1.0 if z < 0.0 else 0.0)
+    sw = _switch(swc, beta, z)
     uc = ff * Tm - inv_bhat * (kg * sw + (sigma * c1 if comp else 0.0))
     return uc, e, Sval, absS
 
@@ -225,12 +257,14 @@ def _update(ctype, P, cp, xc, xn, s, dt, ew, cw, es, cs, T, uc, e, absS, c0, c1)
     """The controller states one sample on, given the applied torque ``T`` (anti-windup).
 
     PID: ``I += dt (ki e + (T - u_c) / T_t)`` (back-calculation, forward Euler). VSOFC: ``w`` and
-    ``gamma`` of Eqs. 28 and 41c, inputs held over the sample (``hold_coefficients``). LTI:
+    ``gamma`` of Eqs. 28 and 41c, inputs held over the sample (``hold_coefficients``).
+    Super-twisting: ``v <- v + dt k2 sign(z)`` (exact: ``sign(z)`` is held), ``gamma`` as the
+    VSOFC's. LTI:
     ``x <- A x + B v`` in ``xc[:, s]``, except, with conditional integration on, when the wheel
     is limited (``T != u_c``) and the step would drive the command further past the limit
     (``(u_c - T) C (x_next - x) > 0``): then ``x`` is held.
     """
-    p0, p1, p2, p3, Hg, Pig, kconst, inv1m, use_tanh, beta, comp, sigma, ff, inv_bhat, bhat = P
+    p0, p1, p2, p3, Hg, Pig, kconst, inv1m, swc, beta, comp, sigma, ff, inv_bhat, bhat = P
     if ctype == PID:
         return c0 + dt * (p1 * e + p3 * (T - uc)), c1
     if ctype == LTI:
@@ -254,6 +288,11 @@ def _update(ctype, P, cp, xc, xn, s, dt, ew, cw, es, cs, T, uc, e, absS, c0, c1)
     if ctype == PYTHON:
         _py_update(int(p0), s, uc, T)
         return c0, c1
+    if ctype == STA:
+        v = c0 + dt * (p2 * absS)          # absS carries sign(z) here
+        if comp:
+            return v, es * c1 + cs * bhat * (T - uc)
+        return v, c1
     w = ew * c0 + cw * (p2 * absS + p3)
     if comp:
         return w, es * c1 + cs * bhat * (T - uc)
@@ -369,7 +408,7 @@ def _loop_batch(ctype, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, 
     out_th, out_rt, out_Tc, out_T, out_S, out_g, out_E, out_xi = outs
     B = Phi.shape[2]
     P = _params(cp)
-    use_tanh, comp = P[8], P[10]
+    swc, comp = P[8], P[10]
     th_ = np.zeros(B)
     rt_ = np.zeros(B)
     E_ = np.zeros(B)
@@ -421,37 +460,57 @@ def _loop_batch(ctype, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, 
         # the dispatch outside the loop over the batch: each loop a specialised copy of the law
         if ctype == PID:
             for s in range(B):
-                uc_[s], e_[s], S_[s], absS_[s] = _control(PID, False, False, P, cp, xc, s,
+                uc_[s], e_[s], S_[s], absS_[s] = _control(PID, SW_SIGN, False, P, cp, xc, s,
                                                           mth[s], mrt[s], rs[k], thm[k], thdm[k],
                                                           Tm[k], c0[s], c1[s])
-        elif ctype == VSOFC and use_tanh and comp:
+        elif ctype == VSOFC and swc == SW_TANH and comp:
             for s in range(B):
-                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, True, True, P, cp, xc, s,
+                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, SW_TANH, True, P, cp, xc, s,
                                                           mth[s], mrt[s], rs[k], thm[k], thdm[k],
                                                           Tm[k], c0[s], c1[s])
-        elif ctype == VSOFC and use_tanh:
+        elif ctype == VSOFC and swc == SW_TANH:
             for s in range(B):
-                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, True, False, P, cp, xc, s,
+                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, SW_TANH, False, P, cp, xc, s,
+                                                          mth[s], mrt[s], rs[k], thm[k], thdm[k],
+                                                          Tm[k], c0[s], c1[s])
+        elif ctype == VSOFC and swc == SW_SAT and comp:
+            for s in range(B):
+                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, SW_SAT, True, P, cp, xc, s,
+                                                          mth[s], mrt[s], rs[k], thm[k], thdm[k],
+                                                          Tm[k], c0[s], c1[s])
+        elif ctype == VSOFC and swc == SW_SAT:
+            for s in range(B):
+                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, SW_SAT, False, P, cp, xc, s,
                                                           mth[s], mrt[s], rs[k], thm[k], thdm[k],
                                                           Tm[k], c0[s], c1[s])
         elif ctype == VSOFC and comp:
             for s in range(B):
-                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, False, True, P, cp, xc, s,
+                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, SW_SIGN, True, P, cp, xc, s,
                                                           mth[s], mrt[s], rs[k], thm[k], thdm[k],
                                                           Tm[k], c0[s], c1[s])
         elif ctype == VSOFC:
             for s in range(B):
-                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, False, False, P, cp, xc, s,
+                uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, SW_SIGN, False, P, cp, xc, s,
+                                                          mth[s], mrt[s], rs[k], thm[k], thdm[k],
+                                                          Tm[k], c0[s], c1[s])
+        elif ctype == STA and comp:
+            for s in range(B):
+                uc_[s], e_[s], S_[s], absS_[s] = _control(STA, SW_SIGN, True, P, cp, xc, s,
+                                                          mth[s], mrt[s], rs[k], thm[k], thdm[k],
+                                                          Tm[k], c0[s], c1[s])
+        elif ctype == STA:
+            for s in range(B):
+                uc_[s], e_[s], S_[s], absS_[s] = _control(STA, SW_SIGN, False, P, cp, xc, s,
                                                           mth[s], mrt[s], rs[k], thm[k], thdm[k],
                                                           Tm[k], c0[s], c1[s])
         elif ctype == LTI:
             for s in range(B):
-                uc_[s], e_[s], S_[s], absS_[s] = _control(LTI, False, False, P, cp, xc, s,
+                uc_[s], e_[s], S_[s], absS_[s] = _control(LTI, SW_SIGN, False, P, cp, xc, s,
                                                           mth[s], mrt[s], rs[k], thm[k], thdm[k],
                                                           Tm[k], c0[s], c1[s])
         else:
             for s in range(B):
-                uc_[s], e_[s], S_[s], absS_[s] = _control(PYTHON, False, False, P, cp, xc, s,
+                uc_[s], e_[s], S_[s], absS_[s] = _control(PYTHON, SW_SIGN, False, P, cp, xc, s,
                                                           mth[s], mrt[s], rs[k], thm[k], thdm[k],
                                                           Tm[k], c0[s], c1[s])
         for s in range(B):
@@ -548,6 +607,10 @@ def _prepare(ctype, dt, Q, xi0, cp):
         ew, cw = hold_coefficients(cp[1], dt)
         es, cs = hold_coefficients(cp[11], dt)
         c0 = cp[12]                    # w(0) = w0
+    elif ctype == STA:
+        ew = cw = 0.0
+        es, cs = hold_coefficients(cp[11], dt)
+        c0 = cp[12]                    # v(0) = v0
     else:
         ew = cw = es = cs = c0 = 0.0   # the PID's integral starts at 0
     c1 = 0.0                           # gamma(0) = 0
@@ -607,9 +670,22 @@ def _batch_python(sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs,
                 record_xi, status)
 
 
+@njit(cache=True, nogil=True)
+def _single_sta(sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status):
+    _loop_single(STA, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status)
+
+
+@njit(cache=True, nogil=True)
+def _batch_sta(sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
+               status):
+    _loop_batch(STA, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
+                status)
+
+
 #: controller code -> its compiled loops (single run, batch)
 _LAWS = {PID: (_single_pid, _batch_pid), VSOFC: (_single_vsofc, _batch_vsofc),
-         LTI: (_single_lti, _batch_lti), PYTHON: (_single_python, _batch_python)}
+         LTI: (_single_lti, _batch_lti), PYTHON: (_single_python, _batch_python),
+         STA: (_single_sta, _batch_sta)}
 
 
 @njit(cache=True, nogil=True)

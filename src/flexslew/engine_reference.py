@@ -15,8 +15,8 @@
 ``mode="continuous"``
     The continuous-time closed loop as one ODE: plant, reference model, and the controller states
     (integrator, or ``w`` and ``gamma``), the command ``shaper.step(t)`` with its jumps as
-    breakpoints, ``tanh`` switching, ``D_B(t)`` continuous, no disturbance. The sampled loop
-    converges to it as ``O(dt)``.
+    breakpoints, ``tanh`` or ``sat`` switching, ``D_B(t)`` continuous, no disturbance. The sampled
+    loop converges to it as ``O(dt)``.
 
 Both return a :class:`~flexslew.result.SimResult` sampled at ``t_k = k dt``.
 """
@@ -81,7 +81,8 @@ def simulate_reference(plant: FlexibleSpacecraft, controller, *,
         DOP853 tolerances.
 
     In ``"continuous"`` mode the disturbance is ignored (there is none in continuous time), the
-    VSOFC must use ``switching="tanh"`` and the actuator has no lag or rate limit.
+    VSOFC must use a continuous switching function (``"tanh"`` or ``"sat"``) and the actuator has
+    no lag or rate limit.
     """
     if mode not in ("sampled", "continuous"):
         raise SimulationError(f"mode = {mode!r}: must be 'sampled' or 'continuous'")
@@ -131,6 +132,8 @@ def simulate_reference(plant: FlexibleSpacecraft, controller, *,
         z = S - gam if c.compensator else S
         if c.switching == "tanh":
             sw = math.tanh(c.beta * z)
+        elif c.switching == "sat":
+            sw = max(-1.0, min(1.0, z / c.phi))
         else:
             sw = 1.0 if z > 0.0 else (-1.0 if z < 0.0 else 0.0)
         uc = ff * Tm - (kg * sw + (c.sigma * gam if c.compensator else 0.0)) / b_hat
@@ -216,9 +219,10 @@ def simulate_reference(plant: FlexibleSpacecraft, controller, *,
         disturbance_series = dist
         command = r_s
     else:
-        if not pid and c.switching != "tanh":
-            raise SimulationError("mode = 'continuous' needs switching = 'tanh': the sign law "
-                                  "makes the ODE discontinuous; pass VSOFC(switching='tanh')")
+        if not pid and c.switching == "sign":
+            raise SimulationError("mode = 'continuous' needs switching = 'tanh' or 'sat': the "
+                                  "sign law makes the ODE discontinuous; pass "
+                                  "VSOFC(switching='tanh')")
         if actuator.lag > 0 or actuator.rate_limit > 0:
             raise SimulationError("mode = 'continuous' supports saturation only; pass an "
                                   "Actuator without lag and rate_limit")

@@ -21,9 +21,10 @@ from ..errors import ControllerError
 __all__ = ["Controller", "PythonController", "Signals", "REGISTRY", "register", "get", "kinds",
            "KERNEL_CODES"]
 
-#: The laws the compiled kernel has (``_kernels.PID``, ``VSOFC``, ``LTI``, ``PYTHON``; a test
+#: The laws the compiled kernel has (``_kernels.PID``, ``VSOFC``, ``LTI``, ``PYTHON``, ``STA``;
+#: a test
 #: checks that they match): a registered controller must name one of them as its ``code``.
-KERNEL_CODES = {0: "pid", 1: "vsofc", 2: "lti", 3: "python"}
+KERNEL_CODES = {0: "pid", 1: "vsofc", 2: "lti", 3: "python", 4: "super_twisting"}
 
 
 class Signals(NamedTuple):

@@ -11,6 +11,10 @@ from ..errors import ControllerError
 from .base import MAX_AMPLIFICATION, Controller, Signals, choice, flag, hold, param, register
 
 
+#: the kernel's switching codes (_kernels.SW_SIGN, SW_TANH, SW_SAT)
+_SWITCH = {"sign": 0.0, "tanh": 1.0, "sat": 2.0}
+
+
 @register
 @dataclass(frozen=True)
 class VSOFC(Controller):
@@ -23,8 +27,10 @@ class VSOFC(Controller):
     saturation compensator (Eqs. 41-42): ``u_c = T_m - (k sw(S - gamma) + sigma gamma) / b_hat``,
     ``T = sat(u_c)``, ``gamma' = -sigma gamma + b_hat (T - u_c)``, ``gamma(0) = 0``, so that
     ``d/dt (S - gamma) = f - k sw(S - gamma)`` whatever the saturation does. ``sw`` is
-    ``sign`` or ``tanh(beta .)`` (Eqs. 45-46). ``T_m`` is the reference model's torque, fed
-    forward when ``feedforward`` (the ``u_m`` term of Eq. 41b and the ``u_r`` of Eq. 10).
+    ``sign``, ``tanh(beta .)`` (Eqs. 45-46) or the boundary-layer saturation ``sat(. / phi)``
+    (``sat(v) = max(-1, min(1, v))``: linear inside ``|z| <= phi``, sign outside). ``T_m`` is
+    the reference model's torque, fed forward when ``feedforward`` (the ``u_m`` term of Eq. 41b
+    and the ``u_r`` of Eq. 10).
 
     Parameters
     ----------
@@ -48,8 +54,9 @@ class VSOFC(Controller):
         Reaching margin eta > 0 (Eq. 30), rad/s^2.
     delta_B : float, default 0.6
         Known bound on the input-gain uncertainty, 0 <= delta_B < 1 (Eq. 39).
-    switching : {"sign", "tanh"}, default "sign"
-        The switching function of Eq. 30/41b or its smooth version, Eq. 46.
+    switching : {"sign", "tanh", "sat"}, default "sign"
+        The switching function of Eq. 30/41b, its smooth version (Eq. 46), or the boundary
+        layer ``sat(. / phi)``.
     beta : float, default 20.0
         Slope of ``tanh(beta .)`` (Eq. 45), s/rad; used when ``switching == "tanh"``.
     compensator : bool, default False
@@ -60,6 +67,9 @@ class VSOFC(Controller):
         Initial bound ``w(0) >= 0``.
     feedforward : bool, default True
         Feed the reference torque forward (Eq. 10's ``u_r``, Eq. 41b's ``u_m``).
+    phi : float, default 0.05
+        Boundary-layer width phi > 0 of ``sat(. / phi)``, rad/s (the units of ``S``); used when
+        ``switching == "sat"``. The default has the small-signal slope of ``tanh(20 .)``.
 
     Defaults are the gains of ``docs/reproduction.md``, shared by every VSOFC case.
 
@@ -82,6 +92,7 @@ class VSOFC(Controller):
     sigma: float = 0.5
     w0: float = 0.0
     feedforward: bool = True
+    phi: float = 0.05
 
     kind = "vsofc"
     code = 1  # engine controller code
@@ -93,7 +104,8 @@ class VSOFC(Controller):
                "lam0": "the bounding-filter pole lambda_0 must be > 0 (Lemma 1)",
                "sigma": "the compensator pole sigma must be > 0 (Eq. 41c)",
                "eta": "the reaching margin eta must be > 0 (Eq. 30)",
-               "beta": "the tanh slope beta must be > 0 (Eq. 45)"}
+               "beta": "the tanh slope beta must be > 0 (Eq. 45)",
+               "phi": "the boundary-layer width phi must be > 0"}
         for name, hint in pos.items():
             object.__setattr__(self, name, param(name, getattr(self, name), positive=True,
                                                  hint=hint))
@@ -113,7 +125,7 @@ class VSOFC(Controller):
                                   f"smaller delta_B")
         object.__setattr__(self, "delta_B", dB)
         object.__setattr__(self, "switching", choice("switching", self.switching,
-                                                     ("sign", "tanh")))
+                                                     ("sign", "tanh", "sat")))
         for name in ("compensator", "feedforward"):
             object.__setattr__(self, name, flag(name, getattr(self, name)))
 
@@ -122,8 +134,8 @@ class VSOFC(Controller):
         s = "VSOFC"
         if self.compensator:
             s += " + SC"
-        if self.switching == "tanh":
-            s += " (tanh)"
+        if self.switching != "sign":
+            s += f" ({self.switching})"
         return s
 
     def gain(self, w: float = 0.0, S: float = 0.0) -> float:
@@ -146,6 +158,9 @@ class VSOFC(Controller):
         z = S - gam if self.compensator else S
         if self.switching == "tanh":
             sw = math.tanh(self.beta * z)
+        elif self.switching == "sat":
+            v = (1.0 / self.phi) * z
+            sw = 1.0 if v > 1.0 else (-1.0 if v < -1.0 else v)
         else:
             sw = 1.0 if z > 0.0 else (-1.0 if z < 0.0 else 0.0)
         ff = 1.0 if self.feedforward else 0.0
@@ -167,6 +182,7 @@ class VSOFC(Controller):
         """Parameters in the order the engine reads them."""
         return np.array([self.lam, self.lam0, self.a, self.d_star, self.H, self.Pi,
                          self.delta_bar + self.eta, 1.0 / (1.0 - self.delta_B),
-                         1.0 if self.switching == "tanh" else 0.0, self.beta,
+                         _SWITCH[self.switching],
+                         1.0 / self.phi if self.switching == "sat" else self.beta,
                          1.0 if self.compensator else 0.0, self.sigma, self.w0,
                          1.0 if self.feedforward else 0.0, 1.0 / b_hat, b_hat])
