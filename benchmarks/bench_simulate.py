@@ -369,7 +369,45 @@ def measure_user_python(repeat: int = 3, duration: float = 5.0) -> dict:
     return {"user_python_pd_single": t / steps * 1e9}
 
 
-def measure_builtins(repeat: int = 7, duration: float = 20.0) -> dict:
+USER_NUMBA = """
+from numba import njit
+
+
+@njit
+def pid_out(x, p, th, rt, rs, thm, thdm, Tm, b_hat, dt):
+    return p[0] * (rs - th) + x[0] - p[2] * rt, x[0], 0.0
+
+
+@njit
+def pid_up(x, p, th, rt, rs, thm, thdm, Tm, b_hat, dt, uc, T):
+    x[0] = x[0] + dt * (p[1] * (rs - th) + p[3] * (T - uc))
+"""
+
+
+def measure_user_numba(repeat: int = 7, duration: float = 20.0) -> dict:
+    """Kernel ns per step of the built-in PIDAntiWindup's arithmetic written as a user's Numba
+    law (NumbaController), single and batch, timed as ``measure_builtins`` times the built-ins,
+    and the one-time compile (first simulate of a new pair of functions, single then batch)."""
+    import flexslew as fs
+    ns = {}
+    exec(USER_NUMBA, ns)
+    p = fs.PIDAntiWindup()
+    ctl = fs.controllers.NumbaController(ns["pid_out"], ns["pid_up"],
+                                         params=(p.kp, p.ki, p.kd, 1.0 / p.tracking_time),
+                                         n_states=1, channels=("integral",))
+    plant = fs.FlexibleSpacecraft.paper()
+    t0 = time.perf_counter()
+    fs.simulate(plant, ctl, duration=0.01, dt=DT)
+    t1 = time.perf_counter()
+    fs.simulate_batch(plant, ctl, [fs.Sample(seed=0), fs.Sample(seed=1)], duration=0.01, dt=DT)
+    t2 = time.perf_counter()
+    out = measure_builtins(repeat, duration, {"user_numba_pid_awc": ctl})
+    out["compile_single_s"] = t1 - t0
+    out["compile_batch_s"] = t2 - t1
+    return out
+
+
+def measure_builtins(repeat: int = 7, duration: float = 20.0, controllers=None) -> dict:
     """Kernel ns per step (single run) and per sample-step (batch of 32) of each built-in.
 
     The compiled ``closed_loop`` call of a ``simulate`` / ``simulate_batch`` is captured and
@@ -388,9 +426,9 @@ def measure_builtins(repeat: int = 7, duration: float = 20.0) -> dict:
                          actuator=fs.Actuator(torque_limit=0.4 + 0.01 * i))
                for i in range(BATCH)]
     out = {}
-    for name, make in BUILTINS.items():
+    for name, make in (controllers or BUILTINS).items():
         try:
-            ctl = eval(make, {"fs": fs})
+            ctl = eval(make, {"fs": fs}) if isinstance(make, str) else make
         except (AttributeError, ImportError):   # a controller the measured checkout lacks
             continue
         for form, run, per in (("single", lambda: fs.simulate(plant, ctl, **kw), steps),
@@ -399,19 +437,19 @@ def measure_builtins(repeat: int = 7, duration: float = 20.0) -> dict:
             cap = {}
             real = K.closed_loop
 
-            def spy(*a):
-                cap["a"] = a
-                return real(*a)
+            def spy(*a, **k):
+                cap["a"], cap["k"] = a, k
+                return real(*a, **k)
             K.closed_loop = spy
             try:
                 run()
             finally:
                 K.closed_loop = real
-            a = cap["a"]
+            a, k = cap["a"], cap["k"]
 
             def kernel():
                 a[-1][:] = -1
-                real(*a)
+                real(*a, **k)
             kernel()
             t, _ = best(kernel, repeat)
             out[f"{name}_{form}"] = t / per * 1e9
@@ -453,7 +491,7 @@ def builtins_side_by_side(baseline: str | None, repeat: int = 7, duration: float
            "lti_ns_per_step": {k: v for k, v in new.items() if k.startswith("lti_")},
            # simulate() as a whole (the callback dominates): compare with simulate_ns_per_step
            "user_python_ns_per_step": measure_user_python(),
-           "user_numba_ns_per_step": None}     # not built (issue 10 part 3b): see the README
+           "user_numba_ns_per_step": measure_user_numba(repeat, duration)}
     if baseline:
         res["baseline_builtin_ns_per_step"] = old
         res["builtin_over_baseline"] = {k: new[k] / old[k] for k in new if k in old}

@@ -83,9 +83,10 @@ from flexslew.controllers.base import KERNEL_CODES  # noqa: E402
 
 
 def test_registry_holds_the_shipped_controllers():
-    from flexslew.controllers import LTIController, SuperTwisting
-    assert set(REGISTRY) == {"pid", "vsofc", "lti", "super_twisting"}
-    assert kinds() == ["lti", "pid", "super_twisting", "vsofc"]
+    from flexslew.controllers import LTIController, NumbaController, SuperTwisting
+    assert set(REGISTRY) == {"pid", "vsofc", "lti", "super_twisting", "numba"}
+    assert kinds() == ["lti", "numba", "pid", "super_twisting", "vsofc"]
+    assert get("numba") is NumbaController
     assert get("pid") is PIDAntiWindup and get("vsofc") is VSOFC and get("lti") is LTIController
     assert get("super_twisting") is SuperTwisting
     for kind, cls in REGISTRY.items():
@@ -95,7 +96,7 @@ def test_registry_holds_the_shipped_controllers():
 def test_kernel_codes_match_the_kernel():
     from flexslew import _kernels as K
     assert KERNEL_CODES == {K.PID: "pid", K.VSOFC: "vsofc", K.LTI: "lti", K.PYTHON: "python",
-                            K.STA: "super_twisting"}
+                            K.STA: "super_twisting", K.NUMBA: "numba"}
     assert set(K._LAWS) == set(KERNEL_CODES)
     assert {cls.code for cls in REGISTRY.values()} == set(KERNEL_CODES) - {K.PYTHON}
 
@@ -103,8 +104,8 @@ def test_kernel_codes_match_the_kernel():
 @pytest.mark.parametrize("kind, near", [("vsofk", "vsofc"), ("PID", "pid"), ("pd", "pid")])
 def test_unknown_kind_names_the_nearest(kind, near):
     with pytest.raises(ControllerError, match=rf"type = '{kind}': not a registered controller "
-                                              rf"\(registered: lti, pid, super_twisting, vsofc\); "
-                                              rf"did you mean "
+                                              rf"\(registered: lti, numba, pid, "
+                                              rf"super_twisting, vsofc\); did you mean "
                                               rf"'{near}'\?"):
         get(kind)
     with pytest.raises(ControllerError, match=r"type = 3: not a registered"):
@@ -139,9 +140,9 @@ def test_register_refuses_malformed_classes():
         kind = "nolaw"
         code = 7
     with pytest.raises(ControllerError, match=r"NoLaw\.code = 7: must name a law of the "
-                                              r"compiled kernel, one of \[0, 1, 2, 3, 4\]"):
+                                              r"compiled kernel, one of \[0, 1, 2, 3, 4, 5\]"):
         register(NoLaw)
-    assert set(REGISTRY) == {"pid", "vsofc", "lti", "super_twisting"}   # nothing half-registered
+    assert set(REGISTRY) == {"pid", "vsofc", "lti", "super_twisting", "numba"}   # none half-done
 
 
 _VARIANTS = [

@@ -17,6 +17,7 @@ VSOFC = 1
 LTI = 2
 PYTHON = 3
 STA = 4
+NUMBA = 5
 
 # VSOFC switching functions (cp[8]; controllers/vsofc.py)
 SW_SIGN = 0
@@ -196,7 +197,7 @@ def _switch(swc, slope, z):
 
 
 @njit(inline="always")
-def _control(ctype, swc, comp, P, cp, xc, s, y_th, y_rt, rs, thm, thdm, Tm, c0, c1):
+def _control(ctype, swc, comp, P, cp, xc, s, y_th, y_rt, rs, thm, thdm, Tm, c0, c1, user):
     """The law: ``(u_c, e, S, aux)`` from the measured hub angle and rate and the reference.
 
     ``c0, c1`` the controller's states (PID: the integral, unused; VSOFC: ``w``, ``gamma``;
@@ -234,6 +235,21 @@ def _control(ctype, swc, comp, P, cp, xc, s, y_th, y_rt, rs, thm, thdm, Tm, c0, 
         uc, r1, r2 = _py_output(int(p0), s, y_th, y_rt, rs, thm, thdm, Tm)
         xc[0, s] = r2
         return uc, 0.0, r1, 0.0
+    if ctype == NUMBA:
+        # the user's @njit output(x, p, th, rt, r_s, th_m, th_m', T_m, b_hat, dt); the signals
+        # and the second channel wait in the rows after the state for _update and the record
+        n = int(p0)
+        o = n
+        xc[o, s] = y_th
+        xc[o + 1, s] = y_rt
+        xc[o + 2, s] = rs
+        xc[o + 3, s] = thm
+        xc[o + 4, s] = thdm
+        xc[o + 5, s] = Tm
+        uc, r1, r2 = user[0](xc[:n, s], cp[LTI_HEAD:LTI_HEAD + int(p1)], y_th, y_rt, rs, thm,
+                             thdm, Tm, bhat, p2)
+        xc[o + 6, s] = r2 if p3 > 1.5 else 0.0     # p3: the number of channels
+        return uc, 0.0, (r1 if p3 > 0.5 else math.nan), 0.0
     if ctype == STA:
         e = y_th - thm
         Sval = (y_rt - thdm) + p0 * e
@@ -253,7 +269,7 @@ def _control(ctype, swc, comp, P, cp, xc, s, y_th, y_rt, rs, thm, thdm, Tm, c0, 
 
 
 @njit(inline="always")
-def _update(ctype, P, cp, xc, xn, s, dt, ew, cw, es, cs, T, uc, e, absS, c0, c1):
+def _update(ctype, P, cp, xc, xn, s, dt, ew, cw, es, cs, T, uc, e, absS, c0, c1, user):
     """The controller states one sample on, given the applied torque ``T`` (anti-windup).
 
     PID: ``I += dt (ki e + (T - u_c) / T_t)`` (back-calculation, forward Euler). VSOFC: ``w`` and
@@ -288,6 +304,12 @@ def _update(ctype, P, cp, xc, xn, s, dt, ew, cw, es, cs, T, uc, e, absS, c0, c1)
     if ctype == PYTHON:
         _py_update(int(p0), s, uc, T)
         return c0, c1
+    if ctype == NUMBA:
+        n = int(p0)
+        o = n
+        user[1](xc[:n, s], cp[LTI_HEAD:LTI_HEAD + int(p1)], xc[o, s], xc[o + 1, s],
+                xc[o + 2, s], xc[o + 3, s], xc[o + 4, s], xc[o + 5, s], bhat, dt, uc, T)
+        return c0, c1
     if ctype == STA:
         v = c0 + dt * (p2 * absS)          # absS carries sign(z) here
         if comp:
@@ -301,10 +323,12 @@ def _update(ctype, P, cp, xc, xn, s, dt, ew, cw, es, cs, T, uc, e, absS, c0, c1)
 
 @njit(inline="always")
 def _channel2(ctype, c1, xc, s):
-    """The second recorded channel (``SimResult.gamma``): VSOFC's gamma, a Python
+    """The second recorded channel (``SimResult.gamma``): VSOFC's gamma, a Python or Numba
     controller's second channel, else 0."""
     if ctype == PYTHON:
         return xc[0, s]
+    if ctype == NUMBA:
+        return xc[xc.shape[0] - 1, s]
     return c1
 
 
@@ -344,7 +368,7 @@ def _plant_input(db0, dbamp, sinDB_k, T, d):
 # The loops take their arguments grouped in tuples (see closed_loop).
 
 @njit(inline="always")
-def _loop_single(ctype, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status):
+def _loop_single(ctype, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status, user):
     """The time loop of one recorded run (B == 1): scalar code, stops at divergence.
 
     The energy is not computed here: :func:`energy_series` fills it in afterwards from
@@ -376,7 +400,7 @@ def _loop_single(ctype, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, 
             thm_ += noise_th[k, 0]
             rtm_ += noise_rt[k, 0]
         uc, e, Sval, absS = _control(ctype, P[8], P[10], P, cp, xc, 0, thm_, rtm_, rs[k], thm[k],
-                                     thdm[k], Tm[k], c0, c1)
+                                     thdm[k], Tm[k], c0, c1, user)
         T = _actuate(uc, umin[0], umax[0], Tprev, rate_step, lag_keep)
         Tprev = T
         out_th[k, 0] = th
@@ -387,7 +411,8 @@ def _loop_single(ctype, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, 
         out_g[k, 0] = _channel2(ctype, c1, xc, 0)
         if k == steps:
             return
-        c0, c1 = _update(ctype, P, cp, xc, xn, 0, dt, ew, cw, es, cs, T, uc, e, absS, c0, c1)
+        c0, c1 = _update(ctype, P, cp, xc, xn, 0, dt, ew, cw, es, cs, T, uc, e, absS, c0, c1,
+                         user)
         u = _plant_input(db0[0], dbamp[0], sinDB[k], T, dist[k, 0])
         for b in range(nb):
             _advance(Phi, Gam, xi, b, 0, u)
@@ -395,7 +420,7 @@ def _loop_single(ctype, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, 
 
 @njit(inline="always")
 def _loop_batch(ctype, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
-                status):
+                status, user):
     """The time loop of a batch: outputs and energy in phases over the batch axis, then the
     single run's law, actuator, controller update and plant step, each a phase."""
     steps, dt, nb, n = sizes
@@ -462,57 +487,62 @@ def _loop_batch(ctype, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, 
             for s in range(B):
                 uc_[s], e_[s], S_[s], absS_[s] = _control(PID, SW_SIGN, False, P, cp, xc, s,
                                                           mth[s], mrt[s], rs[k], thm[k], thdm[k],
-                                                          Tm[k], c0[s], c1[s])
+                                                          Tm[k], c0[s], c1[s], user)
         elif ctype == VSOFC and swc == SW_TANH and comp:
             for s in range(B):
                 uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, SW_TANH, True, P, cp, xc, s,
                                                           mth[s], mrt[s], rs[k], thm[k], thdm[k],
-                                                          Tm[k], c0[s], c1[s])
+                                                          Tm[k], c0[s], c1[s], user)
         elif ctype == VSOFC and swc == SW_TANH:
             for s in range(B):
                 uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, SW_TANH, False, P, cp, xc, s,
                                                           mth[s], mrt[s], rs[k], thm[k], thdm[k],
-                                                          Tm[k], c0[s], c1[s])
+                                                          Tm[k], c0[s], c1[s], user)
         elif ctype == VSOFC and swc == SW_SAT and comp:
             for s in range(B):
                 uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, SW_SAT, True, P, cp, xc, s,
                                                           mth[s], mrt[s], rs[k], thm[k], thdm[k],
-                                                          Tm[k], c0[s], c1[s])
+                                                          Tm[k], c0[s], c1[s], user)
         elif ctype == VSOFC and swc == SW_SAT:
             for s in range(B):
                 uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, SW_SAT, False, P, cp, xc, s,
                                                           mth[s], mrt[s], rs[k], thm[k], thdm[k],
-                                                          Tm[k], c0[s], c1[s])
+                                                          Tm[k], c0[s], c1[s], user)
         elif ctype == VSOFC and comp:
             for s in range(B):
                 uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, SW_SIGN, True, P, cp, xc, s,
                                                           mth[s], mrt[s], rs[k], thm[k], thdm[k],
-                                                          Tm[k], c0[s], c1[s])
+                                                          Tm[k], c0[s], c1[s], user)
         elif ctype == VSOFC:
             for s in range(B):
                 uc_[s], e_[s], S_[s], absS_[s] = _control(VSOFC, SW_SIGN, False, P, cp, xc, s,
                                                           mth[s], mrt[s], rs[k], thm[k], thdm[k],
-                                                          Tm[k], c0[s], c1[s])
+                                                          Tm[k], c0[s], c1[s], user)
         elif ctype == STA and comp:
             for s in range(B):
                 uc_[s], e_[s], S_[s], absS_[s] = _control(STA, SW_SIGN, True, P, cp, xc, s,
                                                           mth[s], mrt[s], rs[k], thm[k], thdm[k],
-                                                          Tm[k], c0[s], c1[s])
+                                                          Tm[k], c0[s], c1[s], user)
         elif ctype == STA:
             for s in range(B):
                 uc_[s], e_[s], S_[s], absS_[s] = _control(STA, SW_SIGN, False, P, cp, xc, s,
                                                           mth[s], mrt[s], rs[k], thm[k], thdm[k],
-                                                          Tm[k], c0[s], c1[s])
+                                                          Tm[k], c0[s], c1[s], user)
         elif ctype == LTI:
             for s in range(B):
                 uc_[s], e_[s], S_[s], absS_[s] = _control(LTI, SW_SIGN, False, P, cp, xc, s,
                                                           mth[s], mrt[s], rs[k], thm[k], thdm[k],
-                                                          Tm[k], c0[s], c1[s])
+                                                          Tm[k], c0[s], c1[s], user)
+        elif ctype == NUMBA:
+            for s in range(B):
+                uc_[s], e_[s], S_[s], absS_[s] = _control(NUMBA, SW_SIGN, False, P, cp, xc, s,
+                                                          mth[s], mrt[s], rs[k], thm[k], thdm[k],
+                                                          Tm[k], c0[s], c1[s], user)
         else:
             for s in range(B):
                 uc_[s], e_[s], S_[s], absS_[s] = _control(PYTHON, SW_SIGN, False, P, cp, xc, s,
                                                           mth[s], mrt[s], rs[k], thm[k], thdm[k],
-                                                          Tm[k], c0[s], c1[s])
+                                                          Tm[k], c0[s], c1[s], user)
         for s in range(B):
             T_[s] = _actuate(uc_[s], umin[s], umax[s], Tprev[s], rate_step, lag_keep)
         for s in range(B):
@@ -528,7 +558,7 @@ def _loop_batch(ctype, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, 
             break
         for s in range(B):
             c0[s], c1[s] = _update(ctype, P, cp, xc, xn, s, dt, ew, cw, es, cs, T_[s], uc_[s],
-                                   e_[s], absS_[s], c0[s], c1[s])
+                                   e_[s], absS_[s], c0[s], c1[s], user)
         for s in range(B):
             u_[s] = _plant_input(db0[s], dbamp[s], sinDB[k], T_[s], dist[k, s])
         # --- plant: exact ZOH in modal blocks ------------------------------------------------
@@ -542,7 +572,7 @@ def closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, xi0,
                 ctype, cp, umin, umax, lag_keep, rate_step,
                 db0, dbamp, dist, noise_th, noise_rt, has_noise,
                 out_th, out_rt, out_Tc, out_T, out_S, out_g, out_E, out_xi, record_xi,
-                status):
+                status, user=None):
     """Run ``steps`` controller samples for a batch of B plants.
 
     Phi (nb, 4, B) 2x2 blocks row-major, Gam (2nb, B): the exact ZOH update of each plant in
@@ -577,13 +607,20 @@ def closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, xi0,
     inp = (db0, dbamp, dist, noise_th, noise_rt, bool(has_noise))
     outs = (out_th, out_rt, out_Tc, out_T, out_S, out_g, out_E, out_xi)
     single_loop, batch_loop = _LAWS[ctype]
+    extra = ()                    # the built-in laws' loops bind the stand-ins themselves
+    if ctype == NUMBA:
+        if user is None:
+            raise ValueError("a Numba law needs user = (output, update), its @njit functions")
+        extra = (tuple(user),)
+    # (a user's law: Numba types the pair with its first-class function type and warns, once per
+    # compile, that the feature is experimental; docs/controllers.md)
     if single:
         single_loop(sizes, (Phi, Gam, Cth, Crt), xi, ref, cp, hold, act, inp, state, outs,
-                    status)
+                    status, *extra)
         energy_series(out_xi, R, r0, out_E, status)
     else:
         batch_loop(sizes, r0, (Phi, Gam, Cth, Crt), R, xi, ref, cp, hold, act, inp, state, outs,
-                   bool(record_xi), status)
+                   bool(record_xi), status, *extra)
 
 
 @njit(cache=True, nogil=True)
@@ -615,77 +652,106 @@ def _prepare(ctype, dt, Q, xi0, cp):
         ew = cw = es = cs = c0 = 0.0   # the PID's integral starts at 0
     c1 = 0.0                           # gamma(0) = 0
     # the LTI controller's state (nc, B), x(0) = 0, and a scratch row (unused by the others)
-    nc = int(cp[0]) if ctype == LTI else 1
+    nc = int(cp[0]) if ctype == LTI else (int(cp[0]) + 7 if ctype == NUMBA else 1)
     xc = np.zeros((nc, B))
+    if ctype == NUMBA:     # x(0) after the parameters; 7 rows for the signals and channel 2
+        o = LTI_HEAD + int(cp[1])
+        for i in range(int(cp[0])):
+            for s in range(B):
+                xc[i, s] = cp[o + i]
     xn = np.zeros(nc)
     return xi, R, r0, (ew, cw, es, cs), (c0, c1, xc, xn)
+
+
+# --- user laws compiled with Numba (controllers/numba_law.py) -------------------------------------
+# The user's loops take the user's two functions as an argument (a tuple of dispatchers): Numba
+# compiles one specialisation of the loop per pair of functions (the built-in loops pass 0 there;
+# the branch that would call it is compiled away). They are NOT cached on disk (cache=False):
+# the disk cache keys on this file and the argument types, and a user's function edited in
+# another file would be served stale (the in-process cache keys on the dispatcher object itself,
+# which is exact).
+@njit(nogil=True)
+def _single_numba(sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status, user):
+    _loop_single(NUMBA, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status, user)
+
+
+@njit(nogil=True)
+def _batch_numba(sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
+                 status, user):
+    _loop_batch(NUMBA, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
+                status, user)
 
 
 # --- one compiled copy of the loops per law: the only per-law lines of the engine -------------
 @njit(cache=True, nogil=True)
 def _single_pid(sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status):
-    _loop_single(PID, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status)
+    _loop_single(PID, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status,
+                 0)
 
 
 @njit(cache=True, nogil=True)
 def _batch_pid(sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
               status):
     _loop_batch(PID, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
-                status)
+                status, 0)
 
 
 @njit(cache=True, nogil=True)
 def _single_vsofc(sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status):
-    _loop_single(VSOFC, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status)
+    _loop_single(VSOFC, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status,
+                 0)
 
 
 @njit(cache=True, nogil=True)
 def _batch_vsofc(sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
                 status):
     _loop_batch(VSOFC, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
-                status)
+                status, 0)
 
 
 @njit(cache=True, nogil=True)
 def _single_lti(sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status):
-    _loop_single(LTI, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status)
+    _loop_single(LTI, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status,
+                 0)
 
 
 @njit(cache=True, nogil=True)
 def _batch_lti(sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
               status):
     _loop_batch(LTI, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
-                status)
+                status, 0)
 
 
 @njit(cache=True, nogil=True)
 def _single_python(sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status):
-    _loop_single(PYTHON, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status)
+    _loop_single(PYTHON, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status,
+                 0)
 
 
 @njit(cache=True, nogil=True)
 def _batch_python(sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
                   status):
     _loop_batch(PYTHON, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs,
-                record_xi, status)
+                record_xi, status, 0)
 
 
 @njit(cache=True, nogil=True)
 def _single_sta(sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status):
-    _loop_single(STA, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status)
+    _loop_single(STA, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status,
+                 0)
 
 
 @njit(cache=True, nogil=True)
 def _batch_sta(sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
                status):
     _loop_batch(STA, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
-                status)
+                status, 0)
 
 
 #: controller code -> its compiled loops (single run, batch)
 _LAWS = {PID: (_single_pid, _batch_pid), VSOFC: (_single_vsofc, _batch_vsofc),
          LTI: (_single_lti, _batch_lti), PYTHON: (_single_python, _batch_python),
-         STA: (_single_sta, _batch_sta)}
+         STA: (_single_sta, _batch_sta), NUMBA: (_single_numba, _batch_numba)}
 
 
 @njit(cache=True, nogil=True)

@@ -250,7 +250,9 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
                              ref["r_s"], ref["theta_m"], ref["theta_m_rate"], ref["T_m"], sinDB,
                              int(controller.code), cp, umin, umax, lag_keep, rate * dt,
                              db0, dbamp, dist, noise_th, noise_rt, has_noise,
-                             *outs, out_xi, record_xi, status)
+                             *outs, out_xi, record_xi, status,
+                             user=controller.user_law() if controller.code == _kernels.NUMBA
+                             else None)
     finally:
         if py is not None:
             _kernels.PY_RUNS.pop(py.slot, None)

@@ -9,10 +9,11 @@ compiled engine reads them through ``code`` and ``as_array()``.
 from .base import (REGISTRY, Controller, PythonController, Signals, get, kinds,
                    register)
 from .lti import LTIController, lead_lag, lqr_rigid, pd_notch
+from .numba_law import NumbaController
 from .pid import PIDAntiWindup
 from .sliding_modes import SuperTwisting, levant_gains
 from .vsofc import VSOFC
 
 __all__ = ["Controller", "PythonController", "Signals", "REGISTRY", "register", "get", "kinds",
            "PIDAntiWindup", "VSOFC", "SuperTwisting", "levant_gains", "LTIController", "pd_notch",
-           "lead_lag", "lqr_rigid"]
+           "lead_lag", "lqr_rigid", "NumbaController"]

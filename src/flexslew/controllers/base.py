@@ -24,7 +24,8 @@ __all__ = ["Controller", "PythonController", "Signals", "REGISTRY", "register", 
 #: The laws the compiled kernel has (``_kernels.PID``, ``VSOFC``, ``LTI``, ``PYTHON``, ``STA``;
 #: a test
 #: checks that they match): a registered controller must name one of them as its ``code``.
-KERNEL_CODES = {0: "pid", 1: "vsofc", 2: "lti", 3: "python", 4: "super_twisting"}
+KERNEL_CODES = {0: "pid", 1: "vsofc", 2: "lti", 3: "python", 4: "super_twisting",
+                5: "numba"}
 
 
 class Signals(NamedTuple):
