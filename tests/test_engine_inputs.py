@@ -262,3 +262,10 @@ def test_a_run_shorter_than_its_shaper_is_said():
         warnings.simplefilter("error", ShortRunWarning)
         r = simulate(FlexibleSpacecraft.paper(), VSOFC(), shaper=sh, duration=4.0, dt=0.01)
     assert r.command[-1] == pytest.approx(r.reference.target, rel=1e-12)
+
+
+def test_a_subnormal_dt_is_refused_not_an_overflow():
+    # Found by the keyword fuzz: dt = 5e-324 made duration / dt infinite and int() overflowed.
+    from flexslew.engine import steps_for
+    with pytest.raises(SimulationError, match="samples: more than"):
+        steps_for(60.0, 5e-324)

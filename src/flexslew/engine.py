@@ -43,9 +43,10 @@ def steps_for(duration: float, dt: float) -> int:
     dt = as_float("dt", dt, error=SimulationError, positive=True, hint="the sample period in s")
     duration = as_float("duration", duration, error=SimulationError, positive=True,
                         hint="the simulated time in s")
-    steps = int(round(duration / dt))
+    ratio = duration / dt                      # inf for a subnormal dt: refused just below
+    steps = int(round(ratio)) if math.isfinite(ratio) else MAX_STEPS + 1
     if steps > MAX_STEPS:
-        raise SimulationError(f"duration = {duration} s at dt = {dt} s is {steps} samples: more "
+        raise SimulationError(f"duration = {duration} s at dt = {dt} s is {ratio:.3g} samples: more "
                               f"than the {MAX_STEPS} a run may hold in memory (about 20 series "
                               f"of float64 each); shorten the duration or use a coarser dt")
     if steps < 1 or abs(steps * dt - duration) > 1e-9 * max(1.0, duration):
