@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from flexslew import (Actuator, ControllerError, FlexibleSpacecraft, ReferenceModel, Sample,
+from flexslew import (Actuator, ControllerError, Disturbance, FlexibleSpacecraft, ReferenceModel, Sample,
                       Uncertainty, VSOFC, simulate)
 from flexslew.actuator import Sensors
 from flexslew.controllers import REGISTRY, SuperTwisting, get, levant_gains
@@ -144,7 +144,7 @@ def test_matches_sampled_reference_path(law):
     # boundary layer; the super-twisting controller through its own Python step (output, update).
     c = LAWS[law]
     kw = dict(reference=REF, shaper=paper_shaper(), duration=3.0, dt=1e-3,
-              uncertainty=Uncertainty.paper(), seed=7)
+              uncertainty=Uncertainty.paper(), disturbance=Disturbance.paper(), seed=7)
     r = simulate(PLANT, c, **kw)
     ref = simulate_reference(PLANT, c, mode="sampled", **kw)
     assert np.max(np.abs(r.torque)) == pytest.approx(0.5)          # the limit is exercised

@@ -221,9 +221,11 @@ class VSOFCSection(_Section):
     eta: float = _vs_field("eta", "reaching margin (Eq. 30), rad/s^2", gt=0)
     delta_B: float = _vs_field("delta_B", "input-gain uncertainty bound, in [0, 1) (Eq. 39)",
                                ge=0, lt=1)
-    switching: Literal["sign", "tanh"] = _vs_field(
-        "switching", '"sign" (Eqs. 30, 41b) or "tanh" (chattering reduction, Eqs. 45-46)')
+    switching: Literal["sign", "tanh", "sat"] = _vs_field(
+        "switching", '"sign" (Eqs. 30, 41b), "tanh" (chattering reduction, Eqs. 45-46) or '
+        '"sat" (boundary layer sat(S/phi), docs/controllers.md)')
     beta: float = _vs_field("beta", "slope of tanh(beta .) (Eq. 45), s/rad", gt=0)
+    phi: float = _vs_field("phi", "boundary-layer width of sat(S/phi), rad/s", gt=0)
     compensator: bool = _vs_field("compensator", "saturation compensator gamma (Eqs. 41-42)")
     sigma: float = _vs_field("sigma", "compensator pole (Eq. 41c), 1/s", gt=0)
     w0: float = _vs_field("w0", "initial bound w(0)", ge=0)
