@@ -498,6 +498,40 @@ def test_on_grid_keeps_ei_hump():
     assert g.residual_vibration(5.0, 0.05) == pytest.approx(0.05, abs=1e-9)
 
 
+# A hypothesis draw of test_on_grid_keeps_design_residual: the split puts the EI's last impulse
+# (at 100.017 samples) mostly on sample 100 and 0.2 % of it on 101; the exact solve then needs
+# -0.0061 at sample 101, and the non-negative QP on the widened samples emptied the last
+# sample (ending the sequence earlier moves the hump value), so 0.1.0 returned the signed
+# solution. Now the widened samples up to the end are used: positive, hump value and slope kept.
+EI_GRID_CASE = (1.0, 0.28515625, 2 * math.pi / math.sqrt(1 - 0.28515625 ** 2) / 102.1875)
+
+
+def test_on_grid_positive_ei_stays_positive():
+    omega, zeta, dt = EI_GRID_CASE
+    s = ei(omega, zeta, 0.05)
+    g = s.on_grid(dt)
+    assert g.is_positive and np.all(g.amplitudes > 0)
+    np.testing.assert_array_equal(g.times, g.sample_indices(dt) * dt)
+    assert abs(g.amplitudes.sum() - 1) < 1e-12 and g.modes == s.modes
+    assert g.residual_vibration(omega, zeta) == pytest.approx(0.05, abs=1e-9)
+    # still the hump: zero slope of V in omega at the design frequency (central difference,
+    # V'' ~ 1e-1 per (rad/s)^2 for this shaper, so h = 1e-4 leaves ~1e-9 of truncation)
+    h = 1e-4
+    slope = (g.residual_vibration(omega + h, zeta) - g.residual_vibration(omega - h, zeta)) / (2 * h)
+    assert abs(slope) < 1e-6
+
+
+def test_on_grid_refuses_a_signed_realisation(monkeypatch):
+    # if no non-negative exact realisation is found, a positive shaper is refused (naming dt),
+    # never returned with a negative amplitude
+    from flexslew.shaping import _grid
+    monkeypatch.setattr(_grid, "_nonneg_polish", lambda *a: None)
+    omega, zeta, dt = EI_GRID_CASE
+    with pytest.raises(ShaperError, match=rf"dt = {dt:g} s: .*positive.*negative amplitude"
+                                          r".*smaller"):
+        _grid._realise(ei(omega, zeta, 0.05), dt)
+
+
 def test_on_grid_refuses_coarse_dt():
     with pytest.raises(ShaperError, match=r"dt = 0.1 s: too coarse.*omega = 16.954"):
         paper_shaper().on_grid(0.1)

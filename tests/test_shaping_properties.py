@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from ei_shape import ei_defects
@@ -136,6 +136,7 @@ def test_convolution_cancels_every_mode_of_its_factors(d1, d2):
 
 @SLOW
 @given(designs(zeta_cap=0.3), st.floats(4.5, 120.0))
+@example(("ei", 1.0, 0.28515625), 102.1875)  # 0.1.0 gave -0.0061 (test_shaping.py pins it)
 def test_on_grid_keeps_design_residual(d, samples_per_period):
     # the sampled realisation: times are exact k*dt, unit sum, positive stays positive, and the
     # design residual is kept (zero to 1e-9, or the EI hump value to 1e-9)

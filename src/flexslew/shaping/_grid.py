@@ -171,7 +171,9 @@ def _realise(shaper: Shaper, dt: float) -> Shaper:
         x = np.array([cand0[i] for i in idx])
         return _build(shaper, idx, x, dt)
 
-    accepted = fallback = None
+    accepted = None
+    signed = False  # an exact realisation exists, but only with a negative amplitude
+    end = max(cand0)  # the last sample of the split sequence
     for max_order in (None, 1, 0):  # derivative constraints are best effort
         for widen in range(4):      # more neighbouring samples, more freedom
             ids = set()
@@ -186,20 +188,37 @@ def _realise(shaper: Shaper, dt: float) -> Shaper:
             if not _meets(shaper, idx, x, dt, checks):
                 continue  # e.g. the last sample lost its amplitude (hump value moves)
             if shaper.is_positive and x.min() < 0:
+                signed = True
                 y = _nonneg_polish(C, b, x0, x)
+                if (y is None or not _meets(shaper, idx, y, dt, checks)) and idx[-1] > end:
+                    # The samples added after the end have no split amplitude, so the QP may
+                    # empty the last one; the sequence then ends earlier and the residual at
+                    # an EI hump (taken at the last impulse) moves. Retry with the widened
+                    # samples up to the end only, the end sample keeping half its split.
+                    idx = idx[idx <= end]
+                    x0 = np.array([cand0.get(i, 0.0) for i in idx])
+                    C, b, checks = _constraints(shaper, idx, dt, max_order)
+                    x = x0 + np.linalg.lstsq(C, b - C @ x0, rcond=None)[0]
+                    y = None
+                    if np.max(np.abs(C @ x - b)) <= 1e-12:
+                        y = x if x.min() >= 0 else _nonneg_polish(C, b, x0, x)
                 if y is None or not _meets(shaper, idx, y, dt, checks):
-                    fallback = fallback or (idx, x, checks)
                     continue
                 x = y
             accepted = (idx, x, checks)
             break
         if accepted:
             break
-    best = accepted or fallback
-    if best is None:
+    if accepted is None:
+        if signed:
+            raise ShaperError(
+                f"dt = {dt:g} s: {shaper.label or 'the'} shaper is positive, but on this grid "
+                "its constraint equations hold only with a negative amplitude (no non-negative "
+                "realisation found within 3 samples of the impulses); use a smaller or "
+                "slightly different dt")
         raise ShaperError(f"dt = {dt:g} s: the constraint equations of {shaper.label or 'the'} "
                           "shaper cannot be satisfied on this grid; use a smaller dt")
-    idx, x, checks = best
+    idx, x, checks = accepted
     return _build(shaper, idx, x, dt)
 
 
