@@ -272,7 +272,7 @@ RED_TEAM = [
     ("hold-off-grid", VS + '[disturbance]\nhold_s = 0.0015\n', r"disturbance\.hold_s = 0\.0015: must be a positive multiple of dt_s"),
     ("seed-5000-digits", 'seed = ' + '9' * 5000 + '\n' + VS, r"line 1, key seed =.*64-bit"),
     ("seed-65-bit", 'seed = 18446744073709551616\n' + VS, r"seed = 18446744073709551616: outside the 64-bit"),
-    ("type-array", '[controller]\ntype = []\n', r"controller\.type = .*must be one of .*'pid', 'vsofc'"),
+    ("type-array", '[controller]\ntype = []\n', r"controller\.type = .*must be one of .*'pid'.*'vsofc'"),
     ("table-as-array", 'plant = [1, 2]\n' + VS, r"plant = \[1, 2\]: wrong type"),
     ("array-as-number", 'dt_s = [0.001]\n' + VS, r"dt_s = \[0\.001\]: wrong type"),
     ("false-string", VS + '[reference]\nrigid = "false"\n', r"reference\.rigid = \"false\": wrong type"),

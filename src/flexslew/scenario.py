@@ -266,6 +266,18 @@ class LTISection(_Section):
     label: str = Field("LTI", description="name in legends")
 
     def system(self):
+        """The python-control system of this section; any malformed matrix or polynomial (ragged,
+        empty, of mismatched dimensions) is a ScenarioError naming the section."""
+        try:
+            return self._system()
+        except FlexslewError:
+            raise
+        except (ValueError, TypeError, ArithmeticError) as exc:   # numpy, SciPy, python-control
+            raise ScenarioError(f"the system is not valid ({type(exc).__name__}: "
+                                f"{str(exc)[:200]}); check the shapes: num/den polynomials, or "
+                                f"A (n x n), B (n x inputs), C (1 x n), D (1 x inputs)") from None
+
+    def _system(self):
         from .controllers.lti import _control
         control = _control()
         tf = self.num is not None or self.den is not None
@@ -299,9 +311,18 @@ class LTISection(_Section):
             # two inputs sharing one denominator: realise the single-input, two-output dual with
             # SciPy's tf2ss and transpose it (python-control's MIMO tf -> ss needs Slycot)
             from scipy.signal import tf2ss
-            m = len(self.den)
-            padded = [[0.0] * (m - len(n)) + list(n) for n in nums]
-            A, B, C, D = tf2ss(padded, list(self.den))
+            den = list(self.den)
+            while den and den[0] == 0:
+                den.pop(0)
+            stripped = []
+            for n in nums:
+                n = list(n)
+                while len(n) > 1 and n[0] == 0:
+                    n.pop(0)
+                stripped.append(n)
+            m = len(den)
+            padded = [[0.0] * (m - len(n)) + n for n in stripped]
+            A, B, C, D = tf2ss(padded, den)
             return control.ss(A.T, C.T, B.T, D.T)
         if not ss:
             raise ScenarioError("the system is missing: give num and den, or A, B, C, D (or D "

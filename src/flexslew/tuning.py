@@ -159,12 +159,22 @@ def tune(plant, *, torque_limit: float, target: float, disturbance_bound: float 
     >>> round(t.bandwidth * 1200.0 * t.bandwidth * 0.5235987755982988, 12)  # = 0.6 * 0.2 N m
     0.12
     """
-    wr = reference_bandwidth(plant.J, torque_limit, target, ref_share)
-    return Tuning(bandwidth=wr, damping=REF_DAMPING,
-                  pid=pid_gains(plant.J, torque_limit, target, share=ref_share),
-                  vsofc=vsofc_gains(plant.nominal_input_gain(), torque_limit, wr,
-                                    disturbance_bound=disturbance_bound, delta_B=delta_B,
-                                    share=switch_share))
+    try:
+        wr = reference_bandwidth(plant.J, torque_limit, target, ref_share)
+        t = Tuning(bandwidth=wr, damping=REF_DAMPING,
+                   pid=pid_gains(plant.J, torque_limit, target, share=ref_share),
+                   vsofc=vsofc_gains(plant.nominal_input_gain(), torque_limit, wr,
+                                     disturbance_bound=disturbance_bound, delta_B=delta_B,
+                                     share=switch_share))
+    except (OverflowError, ZeroDivisionError):
+        t = None
+    gains = [] if t is None else [t.bandwidth, *t.pid.values(), *(
+        v for v in t.vsofc.values() if isinstance(v, float))]
+    if t is None or not all(math.isfinite(g) for g in gains):
+        raise ControllerError(f"tune: the derived gains leave the floating-point range for J = "
+                              f"{plant.J:g} kg m^2, torque_limit = {torque_limit:g} N m, target "
+                              f"= {target:g} rad; check these values (SI units)")
+    return t
 
 
 #: Disturbance bound, as a share of the torque limit, above which ``check`` warns.
