@@ -14,6 +14,7 @@ from flexslew import (VSOFC, Actuator, CampaignError, FlexibleSpacecraft, PIDAnt
 from flexslew.campaign import Campaign, read_results, replay, run_campaign, run_chunk
 from flexslew.metrics import METRIC_KEYS
 from flexslew.scenario import RunSpec
+from campaign_bits import as_bits  # noqa: E402  (tests/campaign_bits.py)
 
 PLANT = FlexibleSpacecraft.paper()
 DISP = {"stiffness_scale.1": {"dist": "uniform", "low": 0.6, "high": 1.4},
@@ -33,17 +34,6 @@ def campaign(n=12, chunk=5, seed=4, case_list=None, disp=DISP, reqs=REQS):
                                samples=n, chunk_size=chunk, seed=seed)
 
 
-def as_bits(table) -> dict:
-    """Every column as exact bits (floats viewed as integers: NaN == NaN, -0.0 != 0.0)."""
-    out = {}
-    for name in table.column_names:
-        col = table.column(name)
-        if name in ("case", "error"):
-            out[name] = col.to_pylist()
-        else:
-            a = np.asarray(col.to_numpy(zero_copy_only=False))
-            out[name] = a.view(np.int64).tolist() if a.dtype == np.float64 else a.tolist()
-    return out
 
 
 @pytest.fixture(scope="module")

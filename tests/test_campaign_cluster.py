@@ -15,6 +15,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 from typer.testing import CliRunner
+from campaign_bits import as_bits  # noqa: E402  (tests/campaign_bits.py)
 
 pytestmark = pytest.mark.cluster
 
@@ -23,16 +24,6 @@ ARGS = ["vsofc-sc-is", "--samples", str(N), "--seed", "21", "--duration", "3",
         "--chunk-size", "5", "--json"]
 
 
-def as_bits(table) -> dict:
-    out = {}
-    for name in table.column_names:
-        col = table.column(name)
-        if name in ("case", "error"):
-            out[name] = col.to_pylist()
-        else:
-            a = np.asarray(col.to_numpy(zero_copy_only=False))
-            out[name] = a.view(np.int64).tolist() if a.dtype == np.float64 else a.tolist()
-    return out
 
 
 def free_port() -> int:

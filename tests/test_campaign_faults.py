@@ -31,6 +31,7 @@ import pytest
 from flexslew.campaign import read_results, replay, run_campaign
 from flexslew.campaign.store import CHUNK_META
 from flexslew.errors import CampaignError, FlexslewError, OutputError
+from campaign_bits import as_bits  # noqa: E402  (tests/campaign_bits.py)
 
 # The campaign of this suite; the subprocesses execute the same source.
 CAMPAIGN_SRC = textwrap.dedent('''
@@ -74,17 +75,6 @@ WORKER = CAMPAIGN_SRC + textwrap.dedent('''
 ''')
 
 
-def as_bits(table) -> dict:
-    """Every column as exact bits (floats viewed as integers: NaN == NaN, -0.0 != 0.0)."""
-    out = {}
-    for name in table.column_names:
-        col = table.column(name)
-        if name in ("case", "error"):
-            out[name] = col.to_pylist()
-        else:
-            a = np.asarray(col.to_numpy(zero_copy_only=False))
-            out[name] = a.view(np.int64).tolist() if a.dtype == np.float64 else a.tolist()
-    return out
 
 
 @pytest.fixture(scope="module")

@@ -153,6 +153,25 @@ def _draw_job(args):
     return uri
 
 
+def _write_runs(od, sub, runs, jobs, dpi, workers, progress):
+    """Write each run's resolved scenario (``sub``), its figures (the same PNG bytes as the page
+    embeds) and ``metrics.json`` (``od``); return ``(files, figures)``, the figures that belong
+    to no single run (overlays) as ``(stem, title, uri)``."""
+    from .plotting import DEFAULT_DPI
+    files = [sub.write_text(f"{n}.toml", r.scenario.resolved_toml()) for n, r in runs.items()]
+    figures = []
+    for (stem, title, _), uri in zip(jobs, _render(jobs, dpi or DEFAULT_DPI, workers,
+                                                    progress)):
+        files.append(od.write_bytes(f"{stem}.png", base64.b64decode(uri.split(",", 1)[1])))
+        if stem in runs:
+            runs[stem].figure_uri = uri
+        else:
+            figures.append((stem, title, uri))
+    files.append(od.write_text("metrics.json",
+                               metrics_json({k: r.metrics for k, r in runs.items()})))
+    return files, figures
+
+
 def _render(jobs, dpi, workers, progress):
     """Draw every figure (as a PNG data URI), in order; in forked processes when possible."""
     import multiprocessing as mp
@@ -219,7 +238,6 @@ def reproduce(out=DEFAULT_OUT, *, names=PAPER_CASES, changes: dict | None = None
     most of the wall time). The simulations run in this process.
     """
     from ._outdir import OutputDir
-    from .plotting import DEFAULT_DPI
 
     t0 = time.perf_counter()
     # every file goes through OutputDir (no symlink inside ``out`` is followed, writes are
@@ -229,21 +247,8 @@ def reproduce(out=DEFAULT_OUT, *, names=PAPER_CASES, changes: dict | None = None
     out = od.path
     runs = run_cases(names, changes=changes,
                      progress=(lambda n: progress("run", n)) if progress else None)
-    files = []
-    for name, run in runs.items():
-        files.append(sub.write_text(f"{name}.toml", run.scenario.resolved_toml()))
-    figures = []
-    jobs = _figure_jobs(runs)
-    for (stem, title, _), uri in zip(jobs, _render(jobs, dpi or DEFAULT_DPI, workers,
-                                                    progress)):
-        # the same PNG bytes as the embedded figure
-        files.append(od.write_bytes(f"{stem}.png", base64.b64decode(uri.split(",", 1)[1])))
-        if stem in runs:
-            runs[stem].figure_uri = uri
-        else:
-            figures.append((stem, title, uri))
+    files, figures = _write_runs(od, sub, runs, _figure_jobs(runs), dpi, workers, progress)
     metrics = {k: r.metrics for k, r in runs.items()}
-    files.append(od.write_text("metrics.json", metrics_json(metrics)))
     verdicts = evaluate(metrics)
     rep = Reproduction(out=out, runs=runs, verdicts=verdicts, files=files)
     rep.seconds = time.perf_counter() - t0
@@ -459,25 +464,13 @@ def report(scenarios, out, *, dpi: int | None = None, workers: int | None = None
     ``metrics.json`` (``{name: metrics}``), the resolved scenarios (``scenarios/``) and
     ``report.html`` (self-contained)."""
     from ._outdir import OutputDir
-    from .plotting import DEFAULT_DPI
 
     t0 = time.perf_counter()
     od = OutputDir(out, what="--out")
     sub = od.subdir("scenarios")
     runs = run_scenarios(scenarios, progress=(lambda n: progress("run", n)) if progress
                          else None)
-    files = [sub.write_text(f"{n}.toml", r.scenario.resolved_toml()) for n, r in runs.items()]
-    figures = []
-    jobs = _generic_jobs(runs)
-    for (stem, title, _), uri in zip(jobs, _render(jobs, dpi or DEFAULT_DPI, workers,
-                                                    progress)):
-        files.append(od.write_bytes(f"{stem}.png", base64.b64decode(uri.split(",", 1)[1])))
-        if stem in runs:
-            runs[stem].figure_uri = uri
-        else:
-            figures.append((stem, title, uri))
-    metrics = {k: r.metrics for k, r in runs.items()}
-    files.append(od.write_text("metrics.json", metrics_json(metrics)))
+    files, figures = _write_runs(od, sub, runs, _generic_jobs(runs), dpi, workers, progress)
     rep = Reproduction(out=od.path, runs=runs, verdicts=[], files=files)
     rep.seconds = time.perf_counter() - t0
     files.append(od.write_text("report.html", render_report(

@@ -105,14 +105,19 @@ class Controller:
     def initial_state(self) -> np.ndarray:
         return np.zeros(self.n_states)
 
+    # The protocol's required methods (rules above): every registered controller defines them;
+    # the base class only names them, so a subclass that forgets one fails loudly at first use.
     def output(self, x, signals: Signals, b_hat: float, dt: float):
-        raise NotImplementedError
+        raise NotImplementedError(f"{type(self).__name__}.output: a controller must define "
+                                  f"output (protocol rule: the law, torque command u_c)")
 
     def update(self, x, signals: Signals, b_hat: float, u_c: float, T: float, dt: float):
-        raise NotImplementedError
+        raise NotImplementedError(f"{type(self).__name__}.update: a controller must define "
+                                  f"update (protocol rule: the state step, given applied T)")
 
     def as_array(self, b_hat: float, dt: float | None = None) -> np.ndarray:
-        raise NotImplementedError
+        raise NotImplementedError(f"{type(self).__name__}.as_array: a compiled controller must "
+                                  f"define its kernel parameters (PythonController does not)")
 
 
 class PythonController(Controller):
