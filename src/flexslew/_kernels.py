@@ -909,64 +909,95 @@ _LAWS = {PID: (_single_pid, _batch_pid), VSOFC: (_single_vsofc, _batch_vsofc),
 
 @njit(cache=True, nogil=True)
 def metrics_kernel(th, T, E, col, dt, target, umin, umax, residual_after, out):
-    """The metrics of run ``col`` of (steps+1, B) series into ``out`` (order: METRIC_KEYS)."""
+    """The metrics of run ``col`` of (steps+1, B) series into ``out`` (order: METRIC_KEYS):
+    :func:`metrics_batch` on the one column (the one copy of the formulas)."""
+    metrics_batch(th, T, E, col, col + 1, dt, target, np.full(1, umin), np.full(1, umax),
+                  residual_after, out.reshape(1, out.shape[0]))
+
+
+@njit(cache=True, nogil=True)
+def metrics_batch(th, T, E, c0, c1, dt, target, umin, umax, residual_after, out):
+    """The metrics of runs (columns) ``c0 <= j < c1`` of time-major (steps+1, B) series into
+    row ``j - c0`` of ``out`` (order: METRIC_KEYS); ``umin``, ``umax``: one limit per run,
+    indexed ``j - c0``. Each pass walks the time axis once with one accumulator per run
+    (the runs in the inner, contiguous axis); each run's operations are the same, in the same
+    order, whatever ``c0``, ``c1`` and ``B``: a batch row equals its single run bit for bit."""
     m = th.shape[0]
     steps = m - 1
+    nr = c1 - c0
     band = 0.02 * abs(target)
-    last_out = -1
-    peak = -1e300
+    sg = 1.0 if target >= 0 else -1.0
+    last_out = np.full(nr, -1, dtype=np.int64)
+    peak = np.full(nr, -1e300)
     for k in range(m):
-        if abs(th[k, col] - target) > band:
-            last_out = k
-        if th[k, col] * (1.0 if target >= 0 else -1.0) > peak:
-            peak = th[k, col] * (1.0 if target >= 0 else -1.0)
-    if last_out == steps:
-        settle = math.nan
-        settle_idx = m
-    else:
-        settle_idx = last_out + 1
-        settle = settle_idx * dt
-    overshoot = 0.0
-    if target != 0.0:
-        overshoot = max(0.0, (peak - abs(target)) / abs(target) * 100.0)
-    final_err = abs(th[steps, col] - target) * 180.0 / math.pi
-    peakT = 0.0
-    sat = 0
-    tv = 0.0
-    effort = 0.0
+        for j in range(nr):
+            v = th[k, c0 + j]
+            if abs(v - target) > band:
+                last_out[j] = k
+            if v * sg > peak[j]:
+                peak[j] = v * sg
+    settle_idx = np.empty(nr, dtype=np.int64)
+    for j in range(nr):
+        if last_out[j] == steps:
+            out[j, 0] = math.nan
+            settle_idx[j] = m
+        else:
+            settle_idx[j] = last_out[j] + 1
+            out[j, 0] = settle_idx[j] * dt
+        overshoot = 0.0
+        if target != 0.0:
+            overshoot = max(0.0, (peak[j] - abs(target)) / abs(target) * 100.0)
+        out[j, 1] = overshoot
+        out[j, 2] = abs(th[steps, c0 + j] - target) * 180.0 / math.pi
+    peakT = np.zeros(nr)
+    sat = np.zeros(nr, dtype=np.int64)
+    tv = np.zeros(nr)
+    effort = np.zeros(nr)
+    hi = np.empty(nr)
+    lo = np.empty(nr)
+    for j in range(nr):
+        hi[j] = umax[j] * (1.0 - 1e-9)
+        lo[j] = umin[j] * (1.0 - 1e-9)
     for k in range(m):
-        a = abs(T[k, col])
-        if a > peakT:
-            peakT = a
-        if T[k, col] >= umax * (1.0 - 1e-9) or T[k, col] <= umin * (1.0 - 1e-9):
-            sat += 1
+        for j in range(nr):
+            v = T[k, c0 + j]
+            a = abs(v)
+            if a > peakT[j]:
+                peakT[j] = a
+            if v >= hi[j] or v <= lo[j]:
+                sat[j] += 1
         if k < steps:
-            tv += abs(T[k + 1, col] - T[k, col])
-            effort += a * dt
+            for j in range(nr):
+                tv[j] += abs(T[k + 1, c0 + j] - T[k, c0 + j])
+                effort[j] += abs(T[k, c0 + j]) * dt
     duration = steps * dt
-    peakE = 0.0
-    resE = math.nan
+    peakE = np.zeros(nr)
+    resE = np.full(nr, math.nan)
     i0 = int(math.ceil(residual_after / dt - 1e-9))
     for k in range(m):
-        if E[k, col] > peakE:
-            peakE = E[k, col]
+        for j in range(nr):
+            v = E[k, c0 + j]
+            if v > peakE[j]:
+                peakE[j] = v
         if k >= i0:
-            if math.isnan(resE) or E[k, col] > resE:
-                resE = E[k, col]
-    rms = math.nan
-    if settle_idx < m:
-        acc = 0.0
-        for k in range(settle_idx, m):
-            d = th[k, col] - target
-            acc += d * d
-        rms = math.sqrt(acc / (m - settle_idx)) * 180.0 / math.pi
-    out[0] = settle
-    out[1] = overshoot
-    out[2] = final_err
-    out[3] = peakT
-    out[4] = sat / m
-    out[5] = tv / duration
-    out[6] = effort
-    out[7] = peakE
-    out[8] = resE
-    out[9] = rms
+            for j in range(nr):
+                v = E[k, c0 + j]
+                if math.isnan(resE[j]) or v > resE[j]:
+                    resE[j] = v
+    acc = np.zeros(nr)
+    for k in range(m):
+        for j in range(nr):
+            if k >= settle_idx[j]:
+                d = th[k, c0 + j] - target
+                acc[j] += d * d
+    for j in range(nr):
+        out[j, 3] = peakT[j]
+        out[j, 4] = sat[j] / m
+        out[j, 5] = tv[j] / duration
+        out[j, 6] = effort[j]
+        out[j, 7] = peakE[j]
+        out[j, 8] = resE[j]
+        rms = math.nan
+        if settle_idx[j] < m:
+            rms = math.sqrt(acc[j] / (m - settle_idx[j])) * 180.0 / math.pi
+        out[j, 9] = rms

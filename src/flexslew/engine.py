@@ -789,19 +789,21 @@ def _batch_group(plant, controller, samples, idx, *, reference, shaper, duration
                  errors, active=None):
     """One compiled call for the samples ``idx`` of a batch (one command): their rows of
     ``vals`` (today's ten), ``xvals`` (``extra``), ``status`` and ``errors``, in place."""
-    from ._kernels import metrics_kernel
+    from ._kernels import metrics_batch
 
     # a batch of one takes the single-run loop (it records the modal states for the energy
     # pass): the same arithmetic either way, faster than the phase form for one sample
     r = _run(plant, controller, samples, reference=reference, shaper=shaper,
              duration=duration, dt=dt, record_xi=len(samples) == 1, command=command,
              command_mode=mode, active=active)
-    # the kernel's series are time-major (steps + 1, B): a column is strided, one value per
-    # cache line. The metrics read each sample's series as one contiguous row of a
-    # sample-major copy (a blocked transpose, _sample_rows), handed to the same compiled
-    # metrics_kernel as an (m, 1) column (the same specialisation, the same arithmetic)
-    th, T, E = (_sample_rows(r["outs"][i]) for i in (0, 3, 6))
     target = _hold(command, r["reference"])
+    # today's ten metrics of every sample in one pass over the kernel's time-major
+    # (steps + 1, B) series, the samples in the inner (contiguous) axis: the same compiled
+    # formulas as a single run's (metrics_kernel is metrics_batch on one column)
+    B = len(samples)
+    allm = np.empty((B, len(METRIC_KEYS)))
+    metrics_batch(r["outs"][0], r["outs"][3], r["outs"][6], 0, B, float(dt), target,
+                  r["umin"], r["umax"], float(residual_after), allm)
     if extra:
         from .metrics import METRICS, evaluate
 
@@ -810,13 +812,11 @@ def _batch_group(plant, controller, samples, idx, *, reference, shaper, duration
         ref = r["ref"]
         names = ("theta", "theta_rate", "torque_command", "torque", "S", "gamma", "energy")
         needed = {n for k in extra for n in METRICS[k].needs}
-        rows = {n: ({"theta": th, "torque": T, "energy": E}.get(n)
-                    if n in ("theta", "torque", "energy") else _sample_rows(r["outs"][i]))
-                for i, n in enumerate(names) if n in needed}
+        # the extra metrics read each sample's series as one contiguous row (_sample_rows)
+        rows = {n: _sample_rows(r["outs"][i]) for i, n in enumerate(names) if n in needed}
         if "disturbance" in needed:
             rows["disturbance"] = _sample_rows(r["dist"])
         defaults = {"residual_after_s": float(residual_after)}
-    out = np.empty(len(METRIC_KEYS))
     for j, g in enumerate(idx):
         k = int(r["status"][j])
         status[g] = k
@@ -826,10 +826,7 @@ def _batch_group(plant, controller, samples, idx, *, reference, shaper, duration
         if k >= 0:
             errors[g] = f"diverged at t = {k * dt:.6g} s (sample {k})"
             continue
-        metrics_kernel(th[j].reshape(-1, 1), T[j].reshape(-1, 1), E[j].reshape(-1, 1), 0,
-                       float(dt), target, float(r["umin"][j]), float(r["umax"][j]),
-                       float(residual_after), out)
-        vals[g] = out
+        vals[g] = allm[j]
         if target == 0.0:        # no slew: the step metrics relative to it are not defined
             vals[g, [METRIC_KEYS.index(m) for m in STEP_RELATIVE]] = np.nan
         if extra:
