@@ -434,3 +434,83 @@ def test_single_run_is_its_batch_row_for_every_option(controller, actuator):
             assert np.array_equal(single, one["channels"][name][:, 0]), (name, j)
         saturated |= bool(np.any(rec.torque != rec.torque_command))
     assert saturated                              # the actuator option is exercised
+
+
+@pytest.mark.parametrize("controller", list(_MATRIX_CONTROLLERS), ids=list(_MATRIX_CONTROLLERS))
+def test_metrics_only_batch_records_the_same_theta_torque_energy(controller):
+    # Truth: the same batch recorded in full (record="all"). The metrics-only form
+    # (simulate_batch without extra series) skips theta', T_c and the channels; the series it
+    # keeps, the status and the metrics over them are the full run's bit for bit, and the
+    # batch metrics pass (metrics_batch over all columns at once) equals metrics_kernel per
+    # column (the form compute_metrics uses).
+    from flexslew import _kernels
+    from flexslew.actuator import Sensors
+    from flexslew.engine import _run
+    from flexslew.metrics import METRIC_KEYS
+
+    c = _MATRIX_CONTROLLERS[controller]
+    act = Actuator(rate_limit=0.8)
+    samples = [Sample(seed=1, actuator=act),
+               Sample(seed=2, actuator=act, sensors=Sensors(theta_noise=1e-4, rate_noise=1e-4)),
+               Sample(seed=3, actuator=act, uncertainty=Uncertainty.paper())]
+    kw = dict(reference=REF, shaper=paper_shaper(), duration=3.0, dt=1e-3, record_xi=False)
+    full = _run(PLANT, c, samples, record="all", **kw)
+    lean = _run(PLANT, c, samples, record="metrics", **kw)
+    assert np.array_equal(full["status"], lean["status"])
+    assert np.all(full["status"] == -1)
+    for i, name in ((0, "theta"), (3, "torque"), (6, "energy")):
+        assert lean["outs"][i].shape == full["outs"][i].shape == (3001, 3), name
+        assert np.array_equal(full["outs"][i], lean["outs"][i]), name
+    if c.code != _kernels.PYTHON:          # a Python law's callback writes its channels
+        assert lean["outs"][1].shape == (1, 3)    # theta' not recorded
+    th, T, E = (lean["outs"][i] for i in (0, 3, 6))
+    allm = np.empty((3, len(METRIC_KEYS)))
+    _kernels.metrics_batch(th, T, E, 0, 3, 1e-3, math.radians(60.0), lean["umin"],
+                           lean["umax"], 1.5, allm)
+    part = np.empty((2, len(METRIC_KEYS)))
+    _kernels.metrics_batch(th, T, E, 1, 3, 1e-3, math.radians(60.0), lean["umin"][1:],
+                           lean["umax"][1:], 1.5, part)
+    one = np.empty(len(METRIC_KEYS))
+    for j in range(3):
+        _kernels.metrics_kernel(np.ascontiguousarray(th[:, j:j + 1]),
+                                np.ascontiguousarray(T[:, j:j + 1]),
+                                np.ascontiguousarray(E[:, j:j + 1]), 0, 1e-3,
+                                math.radians(60.0), float(lean["umin"][j]),
+                                float(lean["umax"][j]), 1.5, one)
+        assert np.array_equal(one, allm[j], equal_nan=True), j
+        assert np.isfinite(one[1:9]).all(), j    # settle and the rms may be NaN in 3 s
+        if j:
+            assert np.array_equal(one, part[j - 1], equal_nan=True), j
+
+
+def test_batch_with_an_extra_metric_reading_theta_rate_records_it():
+    # Truth: simulate(). An extra metric that reads theta' makes the batch record in full
+    # (theta' is not recorded by the metrics-only form); the ten metrics are the same with
+    # and without it (test_batch_reports_divergence_per_sample covers a diverged sample).
+    import flexslew.metrics as fm
+
+    c = PIDAntiWindup(**PID_GAINS)
+    samples = [Sample(seed=1), Sample(seed=2, uncertainty=Uncertainty(input_gain=0.3))]
+    kw = dict(reference=REF, shaper=paper_shaper(), duration=8.0, dt=1e-3)
+    m = fm.register_metric(fm.Metric(
+        key="peak_rate_deg_s", unit="deg_s", needs=("theta_rate",), params=(),
+        formula="max |theta'|", window="whole run",
+        function=lambda s, p: float(np.degrees(np.max(np.abs(s["theta_rate"]))))))
+    try:
+        lean = simulate_batch(PLANT, c, samples, **kw)
+        full = simulate_batch(PLANT, c, samples, metrics=[m.key], **kw)
+    finally:
+        fm._METRICS.pop(m.key)
+    for k in lean.metrics:
+        assert np.array_equal(lean.metrics[k], full.metrics[k], equal_nan=True), k
+    for j, s in enumerate(samples):
+        one = simulate(PLANT, c, uncertainty=s.uncertainty, seed=s.seed, **kw)
+        assert full.metrics[m.key][j] == float(np.degrees(np.max(np.abs(one.theta_rate))))
+
+
+def test_run_refuses_an_unknown_record_mode():
+    from flexslew.engine import _run
+
+    with pytest.raises(SimulationError, match="record = 'xi'"):
+        _run(PLANT, PIDAntiWindup(**PID_GAINS), [Sample(seed=1)], reference=REF, shaper=None,
+             duration=1.0, dt=1e-3, record_xi=False, record="xi")

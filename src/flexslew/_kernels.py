@@ -521,6 +521,9 @@ def _loop_batch(ctype, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, 
     c0 = np.full(B, c0_init)
     c1 = np.full(B, c1_init)
     Tprev = np.zeros(B)
+    # metrics only (engine._run(record="metrics")): theta', T_c and the channels given as
+    # (1, B) stand-ins are not recorded; theta, T and E always are
+    rec_all = out_rt.shape[0] == steps + 1
     for k in range(steps + 1):
         # --- outputs theta, theta' and energy E (linear in xi) --------------------------------
         for s in range(B):
@@ -620,11 +623,13 @@ def _loop_batch(ctype, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, 
         for s in range(B):
             Tprev[s] = T_[s]
             out_th[k, s] = th_[s]
-            out_rt[k, s] = rt_[s]
-            out_Tc[k, s] = uc_[s]
             out_T[k, s] = T_[s]
-            _record(ctype, P, out_ch, k, s, S_[s], c0[s], c1[s], xc)
             out_E[k, s] = E_[s]
+        if rec_all:
+            for s in range(B):
+                out_rt[k, s] = rt_[s]
+                out_Tc[k, s] = uc_[s]
+                _record(ctype, P, out_ch, k, s, S_[s], c0[s], c1[s], xc)
         if IO:
             for s in range(B):
                 _io_step(io, xi, k, s)
@@ -664,7 +669,9 @@ def closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, xi0,
     io: the appendage loop's arrays (flexslew.active, engine._io_arrays; see _io_step), or None.
     Outputs (steps+1, B); out_ch a tuple of three (steps+1, B) arrays: the controller's recorded
     channels (``_record``; a Python controller's are written by its callback); out_xi (steps+1, 2nb, B) when record_xi. status (B,): -1 ok, else
-    the sample index at which the state became non-finite.
+    the sample index at which the state became non-finite. Metrics only (batch loop, B > 1):
+    out_rt, out_Tc and the three out_ch given as (1, B) arrays are not written (theta, T, E
+    are); a single run records everything.
 
     A batch (B > 1) runs each step in phases, each a loop over the batch (the last axis,
     contiguous): outputs, energy, control law, plant update. A single run (B == 1) runs the same

@@ -376,7 +376,16 @@ def _prepare_common(nominal, controller, reference, shaper, duration, dt, comman
 
 
 def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, duration, dt,
-         record_xi: bool, command=None, command_mode="reference_model", active=None):
+         record_xi: bool, command=None, command_mode="reference_model", active=None,
+         record: str = "all"):
+    """Set up and run one compiled call for ``samples``.
+
+    ``record``: ``"all"`` (every series) or ``"metrics"`` (a batch that reads only theta, T
+    and E: theta', T_c and the channels are (1, B) stand-ins the batch loop does not write;
+    a single-run loop, B = 1 with ``record_xi``, and a Python controller, whose callback
+    writes its channels, record everything). Internal: the callers pass a literal."""
+    if record not in ("all", "metrics"):
+        raise SimulationError(f"record = {_short(record)}: must be 'all' or 'metrics'")
     steps, reference, ref, cp = _prepare_common(nominal, controller, reference, shaper,
                                                 duration, dt, command, command_mode)
     if active is not None:
@@ -432,13 +441,16 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
     dist = np.ascontiguousarray(rows.T)
     noise_th = np.ascontiguousarray(noise_th.T)
     noise_rt = np.ascontiguousarray(noise_rt.T)
-    outs = [np.empty((steps + 1, B)) for _ in range(5)]      # theta, rate, T_c, T, E
+    from . import _kernels
+    lean = (record == "metrics" and not (B == 1 and record_xi)
+            and controller.code != _kernels.PYTHON)
+    ml = 1 if lean else steps + 1      # rows of theta', T_c and the channels
+    outs = [np.empty((m, B)) for m in (steps + 1, ml, ml, steps + 1, steps + 1)]
     names = tuple(controller.channels)
     # the recorded channels, by name (Controller rule 7): one (steps + 1, B) slab each
-    out_ch = np.full((max(len(names), 3), steps + 1, B), np.nan)
+    out_ch = np.full((max(len(names), 3), ml, B), np.nan)
     out_xi = np.empty((steps + 1, 2 * nb, B) if record_xi else (1, 2 * nb, B))
     status = np.full(B, -1, dtype=np.int64)
-    from . import _kernels
     io = None
     if active is not None:             # the appendage loop: its noise drawn after the hub's
         from .active.run import io_arrays
@@ -463,7 +475,7 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
             _kernels.PY_RUNS.pop(py.slot, None)
     channels = {name: out_ch[i] for i, name in enumerate(names)}
     # the series of SimResult.S and .gamma (the channels of those names; else NaN and 0)
-    compat = [channels[n] if n in channels else np.broadcast_to(fill, (steps + 1, B))
+    compat = [channels[n] if n in channels else np.broadcast_to(fill, (ml, B))
               for n, fill in (("S", math.nan), ("gamma", 0.0))]
     return dict(steps=steps, reference=reference, ref=ref, plants=plants, zohs=zohs,
                 outs=outs[:4] + compat + outs[4:], channels=channels, out_xi=out_xi,
@@ -790,12 +802,17 @@ def _batch_group(plant, controller, samples, idx, *, reference, shaper, duration
     """One compiled call for the samples ``idx`` of a batch (one command): their rows of
     ``vals`` (today's ten), ``xvals`` (``extra``), ``status`` and ``errors``, in place."""
     from ._kernels import metrics_batch
+    from .metrics import METRICS
 
+    # the series the asked metrics read: none of theta', T_c and the channels (S, gamma) ->
+    # the loop records only theta, T and E (the reference and disturbance series are inputs)
+    needed = {n for k in extra for n in METRICS[k].needs}
+    lean = not needed & {"theta_rate", "torque_command", "S", "gamma"}
     # a batch of one takes the single-run loop (it records the modal states for the energy
     # pass): the same arithmetic either way, faster than the phase form for one sample
     r = _run(plant, controller, samples, reference=reference, shaper=shaper,
              duration=duration, dt=dt, record_xi=len(samples) == 1, command=command,
-             command_mode=mode, active=active)
+             command_mode=mode, active=active, record="metrics" if lean else "all")
     target = _hold(command, r["reference"])
     # today's ten metrics of every sample in one pass over the kernel's time-major
     # (steps + 1, B) series, the samples in the inner (contiguous) axis: the same compiled
@@ -805,13 +822,12 @@ def _batch_group(plant, controller, samples, idx, *, reference, shaper, duration
     metrics_batch(r["outs"][0], r["outs"][3], r["outs"][6], 0, B, float(dt), target,
                   r["umin"], r["umax"], float(residual_after), allm)
     if extra:
-        from .metrics import METRICS, evaluate
+        from .metrics import evaluate
 
         man = _manoeuvre(command, shaper, r["reference"])
         t = np.arange(r["steps"] + 1) * float(dt)
         ref = r["ref"]
         names = ("theta", "theta_rate", "torque_command", "torque", "S", "gamma", "energy")
-        needed = {n for k in extra for n in METRICS[k].needs}
         # the extra metrics read each sample's series as one contiguous row (_sample_rows)
         rows = {n: _sample_rows(r["outs"][i]) for i, n in enumerate(names) if n in needed}
         if "disturbance" in needed:
