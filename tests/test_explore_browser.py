@@ -286,3 +286,30 @@ def test_a_gain_change_sends_only_the_time_plots(page, server):
     assert not np.array_equal(np.asarray(source_data(page, "B.sens")["y"]), sens0)
     assert _seq(page) == info["seq"]              # no run of a field's own update followed
     assert page.problems == [], page.problems
+
+
+_FIGURE_VIEWS = ("() => [...Bokeh.index.query((v) => v.model.type === 'Figure')]"
+                 ".map((v) => v.model.name)")
+
+
+def test_one_secondary_view_at_a_time(page):
+    # truth: the page builds (so paints at each run) the hub angle and the chosen view only;
+    # a view chosen is drawn from the data the page already holds
+    assert sorted(page.evaluate(_FIGURE_VIEWS)) == ["plot_angle", "plot_torque"]
+    # the page's style-sheet writes skip an unchanged text (docs/explore.md, "Latency")
+    assert page.evaluate("() => Bokeh.require('core/dom').InlineStyleSheet.prototype._update"
+                         ".__fs_changed_only === true")
+    page.get_by_text("vibration energy", exact=True).click()
+    page.wait_for_function(f"() => {{ const n = ({_FIGURE_VIEWS})(); return n.length === 2 &&"
+                           " n.includes('plot_angle') && n.includes('plot_energy') }",
+                           timeout=30_000)
+    page.wait_for_function("() => Bokeh.index.query_one((v) => v.model.name === 'plot_energy')"
+                           ".is_displayed", timeout=30_000)
+    seq = _seq(page)
+    page.evaluate("() => { Bokeh.documents[0].get_model_by_name('vsofc.lam').value = 0.66 }")
+    info = _wait_run_after(page, seq)
+    assert info["design"]["vsofc.lam"] == 0.66
+    page.get_by_text("shaper sensitivity", exact=True).click()
+    page.wait_for_function(f"() => {{ const n = ({_FIGURE_VIEWS})(); return n.length === 2 &&"
+                           " n.includes('plot_sensitivity') }", timeout=30_000)
+    assert page.problems == [], page.problems

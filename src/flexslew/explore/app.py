@@ -116,8 +116,10 @@ class ExplorerSession:
     # -- layout -----------------------------------------------------------------------------
     def _build(self):
         from bokeh.layouts import column, row
-        from bokeh.models import (Button, Checkbox, CheckboxGroup, ColumnDataSource, Div,
-                                  InlineStyleSheet, Range1d, Select, Slider, Span, TextInput)
+        from bokeh.models import (Button, Checkbox, CheckboxGroup, ColumnDataSource, CustomJS,
+                                  Div,
+                                  InlineStyleSheet, Range1d, Select, Slider, Span, RadioButtonGroup,
+                                  TextInput)
         from bokeh.plotting import figure
 
         st = self.state
@@ -214,6 +216,7 @@ class ExplorerSession:
             f.xaxis.axis_label = "t [s]"
             f.name = f"plot_{name}"
         f5.xaxis.axis_label = "ω [rad/s]"
+        f5.name = "plot_sensitivity"
         S = self.sources
         kwA = dict(color=A_COLOR, line_dash="dashed", line_width=1.2)
 
@@ -303,11 +306,25 @@ class ExplorerSession:
         header = Div(text=f"<b>flexslew explore</b>: {html.escape(st.base.name or 'scenario')} "
                           f"&mdash; {html.escape(st.base.description)}", width=1050,
                      stylesheets=[sheet])
+        # beside the hub angle, one of the other views at a time, chosen by the buttons above
+        # it: only the plots on screen have a view in the page, so a run paints (and lays
+        # out) two plots, not five (docs/explore.md, "Latency"). The others' data is set all
+        # the same; a view chosen is built and painted from it, in the page alone. (Bokeh's
+        # Tabs hide the other panels with `visibility: hidden`: still painted at every run,
+        # and a hidden plot made its tabs lay themselves out again at every run.)
+        tab_plots = [f2, f3, f4, f5]
+        self.w_view = RadioButtonGroup(name="view", labels=[
+            "torque", "modal displacements", "vibration energy", "shaper sensitivity"],
+            active=0)
+        self.view_slot = column(f2, name="view_slot")
+        self.w_view.js_on_change("active", CustomJS(
+            args={"slot": self.view_slot, "plots": tab_plots},
+            code="slot.children = [plots[cb_obj.active]];"))
+        self.views = column(self.w_view, self.view_slot)
         # separate roots, placed by the page template: a change that makes one of them lay
         # itself out again (a plot whose axis labels grew, a new text) leaves the others be
         roots = {"controls": controls, "header": column(header, self.status),
-                 "plots_1": row(f1, f2), "plots_2": row(f3, f4), "plots_3": f5,
-                 "panel": column(self.metrics, actions)}
+                 "plots": row(f1, self.views), "panel": column(self.metrics, actions)}
         for name, model in roots.items():
             model.name = f"root_{name}"
             self.doc.add_root(model)
@@ -673,18 +690,35 @@ class ExplorerSession:
         self.redraw.close(timeout=2.0)
 
 
+#: BokehJS 3.x rewrites the position style sheet of every renderer at each paint
+#: (``InlineStyleSheet._update`` sets the ``<style>`` element's text, unchanged or not): each
+#: write makes the browser parse the sheet and, at the next CSS read of the paint (BokehJS reads
+#: the ``--bk-*`` variables of every visual), recompute styles. Writing only a changed text is
+#: the same DOM; the page gets it from this script, applied only where BokehJS has that method
+#: (``tests/test_explore_browser.py`` checks it is active on the installed Bokeh).
+_SAME_STYLE_JS = """
+(() => {
+  const dom = window.Bokeh && Bokeh.require ? Bokeh.require("core/dom") : null;
+  const S = dom ? dom.InlineStyleSheet : null;
+  const write = S ? S.prototype._update : null;
+  if (typeof write !== "function" || write.__fs_changed_only) return;
+  const changed_only = function (css) {
+    if (this.el === undefined || this.el.textContent !== css) write.call(this, css);
+  };
+  changed_only.__fs_changed_only = true;
+  S.prototype._update = changed_only;
+})();
+"""
+
 _TEMPLATE = """{% extends base %}
 {% block contents %}
+<script>""" + _SAME_STYLE_JS + """</script>
 <div style="display: flex; flex-direction: row; gap: 8px;">
   <div>{{ embed(roots.root_controls) }}</div>
   <div>
     {{ embed(roots.root_header) }}
-    {{ embed(roots.root_plots_1) }}
-    {{ embed(roots.root_plots_2) }}
-    <div style="display: flex; flex-direction: row; gap: 8px;">
-      <div>{{ embed(roots.root_plots_3) }}</div>
-      <div>{{ embed(roots.root_panel) }}</div>
-    </div>
+    {{ embed(roots.root_plots) }}
+    {{ embed(roots.root_panel) }}
   </div>
 </div>
 <div style="display: none;">{{ embed(roots.run_info) }}</div>
