@@ -73,6 +73,10 @@ def _wait_run_after(page, seq, timeout=60_000):
     return page.evaluate(RUN_INFO)
 
 
+_FIGURE_VIEWS = ("() => [...Bokeh.index.query((v) => v.model.type === 'Figure')]"
+                 ".map((v) => v.model.name)")
+
+
 def _status(page) -> str:
     return model_text(page, "status")
 
@@ -269,6 +273,9 @@ def test_zooming_in_redraws_the_window_at_full_resolution(page, server):
 def test_a_gain_change_sends_only_the_time_plots(page, server):
     # truth: the sensitivity curve depends on the shaper only, so moving a gain leaves it as
     # the page holds it (not sent again), while a new shaper sends it; the typed field follows
+    page.get_by_text("shaper sensitivity", exact=True).click()     # B.sens is in the page
+    page.wait_for_function(f"() => ({_FIGURE_VIEWS})().includes('plot_sensitivity')",
+                           timeout=30_000)
     seq = _seq(page)
     page.evaluate("() => { Bokeh.documents[0].get_model_by_name('vsofc.lam').value = 0.61 }")
     info = _wait_run_after(page, seq)
@@ -288,11 +295,7 @@ def test_a_gain_change_sends_only_the_time_plots(page, server):
     assert page.problems == [], page.problems
 
 
-_FIGURE_VIEWS = ("() => [...Bokeh.index.query((v) => v.model.type === 'Figure')]"
-                 ".map((v) => v.model.name)")
-
-
-def test_one_secondary_view_at_a_time(page):
+def test_one_secondary_view_at_a_time(page, server):
     # truth: the page builds (so paints at each run) the hub angle and the chosen view only;
     # a view chosen is drawn from the data the page already holds
     assert sorted(page.evaluate(_FIGURE_VIEWS)) == ["plot_angle", "plot_torque"]
@@ -312,4 +315,19 @@ def test_one_secondary_view_at_a_time(page):
     page.get_by_text("shaper sensitivity", exact=True).click()
     page.wait_for_function(f"() => {{ const n = ({_FIGURE_VIEWS})(); return n.length === 2 &&"
                            " n.includes('plot_sensitivity') }", timeout=30_000)
+    # the modal displacements are computed and sent only while their view is on screen:
+    # choosing it sends the run's tables (every column's extremes kept)
+    assert len(series_table(page, "B", "q1")["x"]) == 0
+    page.get_by_text("modal displacements", exact=True).click()
+    page.wait_for_function(
+        "() => { const d = Bokeh.documents[0].get_model_by_name('B.series').data;"
+        " const x = d instanceof Map ? d.get('q1_x') : d.q1_x; return Number.isFinite(x[0]) }",
+        timeout=30_000)
+    page.wait_for_function(f"() => ({_FIGURE_VIEWS})().includes('plot_modes')", timeout=30_000)
+    session, = [s for s in server.sessions if s.current is not None
+                and s.current_seq == info["seq"] and s._modes_shown]
+    q = session.current.result.q
+    for i in range(q.shape[1]):
+        y = np.asarray(series_table(page, "B", f"q{i + 1}")["y"])
+        assert y.max() == q[:, i].max() and y.min() == q[:, i].min()
     assert page.problems == [], page.problems

@@ -96,6 +96,9 @@ class ExplorerSession:
         self._applied_seq = 0
         self._syncing = False
         self._window = None
+        #: whether the modal-displacement view is on screen: only then does a run read
+        #: ``SimResult.q`` (computed on first read) and send its tables
+        self._modes_shown = False
         self._campaign_thread = None
         self._closed = False
         self._received = {}       # seq -> time.time() the change reached the server
@@ -116,7 +119,7 @@ class ExplorerSession:
     # -- layout -----------------------------------------------------------------------------
     def _build(self):
         from bokeh.layouts import column, row
-        from bokeh.models import (Button, Checkbox, CheckboxGroup, ColumnDataSource, CustomJS,
+        from bokeh.models import (Button, Checkbox, CheckboxGroup, ColumnDataSource,
                                   Div,
                                   InlineStyleSheet, Range1d, Select, Slider, Span, RadioButtonGroup,
                                   TextInput)
@@ -307,20 +310,20 @@ class ExplorerSession:
                           f"&mdash; {html.escape(st.base.description)}", width=1050,
                      stylesheets=[sheet])
         # beside the hub angle, one of the other views at a time, chosen by the buttons above
-        # it: only the plots on screen have a view in the page, so a run paints (and lays
-        # out) two plots, not five (docs/explore.md, "Latency"). The others' data is set all
-        # the same; a view chosen is built and painted from it, in the page alone. (Bokeh's
-        # Tabs hide the other panels with `visibility: hidden`: still painted at every run,
-        # and a hidden plot made its tabs lay themselves out again at every run.)
-        tab_plots = [f2, f3, f4, f5]
+        # it: only the plots on screen are in the page, so a run paints (and lays out) two
+        # plots, not five (docs/explore.md, "Latency"). The others' data is set all the same
+        # (but the modal displacements', computed only while shown); a view chosen is put in
+        # the slot by the server, with its data. (Bokeh's Tabs hide the other panels with
+        # `visibility: hidden`: still painted at every run, and a hidden plot made its tabs
+        # lay themselves out again at every run.)
+        self._view_plots = [f2, f3, f4, f5]
         self.w_view = RadioButtonGroup(name="view", labels=[
             "torque", "modal displacements", "vibration energy", "shaper sensitivity"],
             active=0)
         self.view_slot = column(f2, name="view_slot")
-        self.w_view.js_on_change("active", CustomJS(
-            args={"slot": self.view_slot, "plots": tab_plots},
-            code="slot.children = [plots[cb_obj.active]];"))
         self.views = column(self.w_view, self.view_slot)
+        self.w_view.on_change("active", self._on_view)
+        self._b_modes = False         # whether B's tables on the page hold the modal ones
         # separate roots, placed by the page template: a change that makes one of them lay
         # itself out again (a plot whose axis labels grew, a new text) leaves the others be
         roots = {"controls": controls, "header": column(header, self.status),
@@ -426,7 +429,10 @@ class ExplorerSession:
 
     def _draw(self, out, window) -> dict:
         """A run's data for the page: ``{"series": the time plots' tables (over ``window``)
-        packed into one source's columns, "sens": the sensitivity curve}``."""
+        packed into one source's columns, "sens": the sensitivity curve}``. The modal
+        displacements' tables are empty unless that view is on screen (``"modes"``: whether
+        they are filled)."""
+        modes = self._modes_shown
         r = out.result
         t = r.t
         cols = FRAME_WIDTH
@@ -442,11 +448,15 @@ class ExplorerSession:
              "torque": table(command=r.torque_command, applied=r.torque)}
         # one table per mode: a shared one would carry the union of five modes' extremes
         # into each of five lines (5x the points the browser maps)
-        q = np.ascontiguousarray(r.q.T)      # one pass; then each mode's scan is sequential
-        for i in range(q.shape[0]):
-            d[f"q{i + 1}"] = table(y=q[i])
+        if modes:
+            q = np.ascontiguousarray(r.q.T)  # one pass; then each mode's scan is sequential
+            for i in range(q.shape[0]):
+                d[f"q{i + 1}"] = table(y=q[i])
+        else:
+            d.update({k: v for k, v in self._no_tables().items() if k.startswith("q")})
         d["energy"] = table(y=np.maximum(e, max(top * ENERGY_RANGE, 1e-300)))
-        return {"sens": self._sensitivity(out), "series": _pack(d)}     # sent in this order
+        # sent in this order ("modes" is not sent: see _set_draw)
+        return {"sens": self._sensitivity(out), "series": _pack(d), "modes": modes}
 
     def _no_tables(self) -> dict:
         return {key: {"x": np.zeros(0), **{c: np.zeros(0) for c in cols}}
@@ -503,6 +513,7 @@ class ExplorerSession:
                 self.nominal_src.data = {"x": w_nom, "y0": np.zeros_like(w_nom),
                                          "y1": np.full_like(w_nom, 0.5)}
             sent = self._set_draw("B", draw)
+            self._place_view()
             # the run's line is the panel's head (one text for the page to render, not two);
             # the status line above the plots keeps messages, and is cleared by a good run
             self._run_line = _msg(f"run {seq}: simulated {out.scenario.duration_s:g} s in "
@@ -537,12 +548,38 @@ class ExplorerSession:
         """Give the sources of ``ab`` their new tables; a table equal to the one the page holds
         (the sensitivity curve while only a gain moves) is not sent again. The keys sent."""
         sent = []
+        if ab == "B":
+            self._b_modes = draw["modes"]
         for key, data in draw.items():
+            if key == "modes":
+                continue
             src = self.sources[f"{ab}.{key}"]
             if not _same_table(src.data, data):
                 src.data = data
                 sent.append(key)
         return sent
+
+    # -- the view beside the hub angle --------------------------------------------------------
+    _MODES_VIEW = 1          # index of "modal displacements" among the view buttons
+
+    def _on_view(self, attr, old, new):
+        self._modes_shown = new == self._MODES_VIEW
+        self._place_view()
+
+    def _place_view(self):
+        """Put the chosen view in the slot; the modal displacements only with their tables
+        (computed now for the runs on screen when the page has none: the plot is shown when
+        they arrive, never empty)."""
+        want = self.w_view.active
+        if want == self._MODES_VIEW and not self._b_modes and self.current is not None:
+            self._redraw()
+            return
+        plot = self._view_plots[want]
+        if self.view_slot.children[0] is not plot:
+            self.view_slot.children = [plot]
+
+    def _redraw(self):
+        self.redraw.submit((self._window, self.current, self.pinned, self.current_seq))
 
     # -- zoom: re-decimate the visible window -------------------------------------------------
     def _on_window(self, attr, old, new):
@@ -551,7 +588,7 @@ class ExplorerSession:
             return
         dur = float(self.state.base.duration_s)
         self._window = None if (lo <= 0 and hi >= dur) else (float(lo), float(hi))
-        self.redraw.submit((self._window, self.current, self.pinned, self.current_seq))
+        self._redraw()
 
     def _compute_window(self, value):
         window, cur, pin, seq = value
@@ -571,6 +608,8 @@ class ExplorerSession:
                 self._set_draw("B", b)
             if a:
                 self._set_draw("A", a)
+            if b and seq == self.current_seq:
+                self._place_view()
         finally:
             self.doc.unhold()
 
@@ -609,7 +648,7 @@ class ExplorerSession:
         self.doc.hold("combine")
         try:
             self._set_draw("A", {"series": _pack(self._no_tables()),
-                                 "sens": {"x": np.zeros(0), "y": np.zeros(0)}})
+                                 "sens": {"x": np.zeros(0), "y": np.zeros(0)}, "modes": True})
             self._show_a(False)
             self._show_metrics()
         finally:
