@@ -315,12 +315,14 @@ def test_one_secondary_view_at_a_time(page, server):
     page.get_by_text("shaper sensitivity", exact=True).click()
     page.wait_for_function(f"() => {{ const n = ({_FIGURE_VIEWS})(); return n.length === 2 &&"
                            " n.includes('plot_sensitivity') }", timeout=30_000)
-    # the modal displacements are computed and sent only while their view is on screen:
-    # choosing it sends the run's tables (every column's extremes kept)
-    assert len(series_table(page, "B", "q1")["x"]) == 0
+    # the modal displacements are computed and sent only while their view is on screen (their
+    # source is not even in the page before): choosing it sends the run's tables, every
+    # column's extremes kept
+    assert page.evaluate("() => Bokeh.documents[0].get_model_by_name('B.modes') === null")
     page.get_by_text("modal displacements", exact=True).click()
     page.wait_for_function(
-        "() => { const d = Bokeh.documents[0].get_model_by_name('B.series').data;"
+        "() => { const m = Bokeh.documents[0].get_model_by_name('B.modes');"
+        " if (m === null) return false; const d = m.data;"
         " const x = d instanceof Map ? d.get('q1_x') : d.q1_x; return Number.isFinite(x[0]) }",
         timeout=30_000)
     page.wait_for_function(f"() => ({_FIGURE_VIEWS})().includes('plot_modes')", timeout=30_000)

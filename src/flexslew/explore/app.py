@@ -201,13 +201,18 @@ class ExplorerSession:
         # The time plots of a design draw from ONE source ("B.series", "A.series"), one pair of
         # columns per table ("angle_x", "angle_theta", ...; the tables padded with NaN to one
         # length): Bokeh sends one message per changed property, so a run's data is one
-        # message, and the page paints once (see docs/explore.md, "Latency").
+        # message, and the page paints once (see docs/explore.md, "Latency"). The modal
+        # displacements have their own ("B.modes", "A.modes"), set only while their view is
+        # on screen (a run then sends two data messages).
         self.tables = {"angle": ("theta", "theta_ref"), "torque": ("command", "applied"),
-                       **{f"q{i + 1}": ("y",) for i in range(n)}, "energy": ("y",)}
+                       "energy": ("y",)}
+        self.mode_tables = {f"q{i + 1}": ("y",) for i in range(n)}
         self.sources = {}
         for ab in ("A", "B"):
             self.sources[f"{ab}.series"] = ColumnDataSource(data=_pack(self._no_tables()),
                                                             name=f"{ab}.series")
+            self.sources[f"{ab}.modes"] = ColumnDataSource(
+                data=_pack(self._no_tables(self.mode_tables)), name=f"{ab}.modes")
             self.sources[f"{ab}.sens"] = ColumnDataSource(
                 data={"x": np.zeros(0), "y": np.zeros(0)}, name=f"{ab}.sens")
         f1 = fig("hub angle", "deg", x_range=self.x_range)
@@ -224,7 +229,8 @@ class ExplorerSession:
         kwA = dict(color=A_COLOR, line_dash="dashed", line_width=1.2)
 
         def line(f, ab, table, col, **kw):
-            return f.line(f"{table}_x", f"{table}_{col}", source=S[f"{ab}.series"], **kw)
+            src = S[f"{ab}.modes" if table in self.mode_tables else f"{ab}.series"]
+            return f.line(f"{table}_x", f"{table}_{col}", source=src, **kw)
 
         a_lines = {f1: [line(f1, "A", "angle", "theta", **kwA)]}
         line(f1, "B", "angle", "theta_ref", color="#ff7f0e", line_dash="dotted",
@@ -323,7 +329,8 @@ class ExplorerSession:
         self.view_slot = column(f2, name="view_slot")
         self.views = column(self.w_view, self.view_slot)
         self.w_view.on_change("active", self._on_view)
-        self._b_modes = False         # whether B's tables on the page hold the modal ones
+        #: per design: whether the page's modal tables are those of the run it shows
+        self._has_modes = {"A": True, "B": False}
         # separate roots, placed by the page template: a change that makes one of them lay
         # itself out again (a plot whose axis labels grew, a new text) leaves the others be
         roots = {"controls": controls, "header": column(header, self.status),
@@ -429,9 +436,8 @@ class ExplorerSession:
 
     def _draw(self, out, window) -> dict:
         """A run's data for the page: ``{"series": the time plots' tables (over ``window``)
-        packed into one source's columns, "sens": the sensitivity curve}``. The modal
-        displacements' tables are empty unless that view is on screen (``"modes"``: whether
-        they are filled)."""
+        packed into one source's columns, "sens": the sensitivity curve, "modes": the modal
+        displacements' tables, packed, only while their view is on screen}``."""
         modes = self._modes_shown
         r = out.result
         t = r.t
@@ -448,19 +454,18 @@ class ExplorerSession:
              "torque": table(command=r.torque_command, applied=r.torque)}
         # one table per mode: a shared one would carry the union of five modes' extremes
         # into each of five lines (5x the points the browser maps)
+        d["energy"] = table(y=np.maximum(e, max(top * ENERGY_RANGE, 1e-300)))
+        # sent in this order: the sensitivity curve (when it changed), the time plots, the
+        # modal displacements (only while shown: "modes" absent otherwise)
+        draw = {"sens": self._sensitivity(out), "series": _pack(d)}
         if modes:
             q = np.ascontiguousarray(r.q.T)  # one pass; then each mode's scan is sequential
-            for i in range(q.shape[0]):
-                d[f"q{i + 1}"] = table(y=q[i])
-        else:
-            d.update({k: v for k, v in self._no_tables().items() if k.startswith("q")})
-        d["energy"] = table(y=np.maximum(e, max(top * ENERGY_RANGE, 1e-300)))
-        # sent in this order ("modes" is not sent: see _set_draw)
-        return {"sens": self._sensitivity(out), "series": _pack(d), "modes": modes}
+            draw["modes"] = _pack({f"q{i + 1}": table(y=q[i]) for i in range(q.shape[0])})
+        return draw
 
-    def _no_tables(self) -> dict:
+    def _no_tables(self, tables=None) -> dict:
         return {key: {"x": np.zeros(0), **{c: np.zeros(0) for c in cols}}
-                for key, cols in self.tables.items()}
+                for key, cols in (self.tables if tables is None else tables).items()}
 
     def _sensitivity(self, out) -> dict:
         from ..shaping import sensitivity
@@ -548,11 +553,8 @@ class ExplorerSession:
         """Give the sources of ``ab`` their new tables; a table equal to the one the page holds
         (the sensitivity curve while only a gain moves) is not sent again. The keys sent."""
         sent = []
-        if ab == "B":
-            self._b_modes = draw["modes"]
+        self._has_modes[ab] = "modes" in draw
         for key, data in draw.items():
-            if key == "modes":
-                continue
             src = self.sources[f"{ab}.{key}"]
             if not _same_table(src.data, data):
                 src.data = data
@@ -571,7 +573,9 @@ class ExplorerSession:
         (computed now for the runs on screen when the page has none: the plot is shown when
         they arrive, never empty)."""
         want = self.w_view.active
-        if want == self._MODES_VIEW and not self._b_modes and self.current is not None:
+        stale = not self._has_modes["B"] or (self.pinned is not None
+                                             and not self._has_modes["A"])
+        if want == self._MODES_VIEW and stale and self.current is not None:
             self._redraw()
             return
         plot = self._view_plots[want]
@@ -648,7 +652,8 @@ class ExplorerSession:
         self.doc.hold("combine")
         try:
             self._set_draw("A", {"series": _pack(self._no_tables()),
-                                 "sens": {"x": np.zeros(0), "y": np.zeros(0)}, "modes": True})
+                                 "modes": _pack(self._no_tables(self.mode_tables)),
+                                 "sens": {"x": np.zeros(0), "y": np.zeros(0)}})
             self._show_a(False)
             self._show_metrics()
         finally:

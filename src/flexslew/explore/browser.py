@@ -188,6 +188,8 @@ async ([name, value, timeout_ms]) => {
 
 def series_table(page, design: str, table: str) -> dict:
     """Table ``table`` (``angle``, ``torque``, ``q1``, ..., ``energy``) of the time plots of
-    ``design`` (``"A"`` or ``"B"``) as the page holds it, without the source's padding."""
+    ``design`` (``"A"`` or ``"B"``) as the page holds it, without the source's padding (the
+    modal tables ``qI`` are in the source ``DESIGN.modes``, the others in ``DESIGN.series``)."""
     from .app import unpack
-    return unpack(source_data(page, f"{design}.series"), table)
+    kind = "modes" if table[:1] == "q" and table[1:].isdigit() else "series"
+    return unpack(source_data(page, f"{design}.{kind}"), table)
