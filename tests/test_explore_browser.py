@@ -333,3 +333,29 @@ def test_one_secondary_view_at_a_time(page, server):
         y = np.asarray(series_table(page, "B", f"q{i + 1}")["y"])
         assert y.max() == q[:, i].max() and y.min() == q[:, i].min()
     assert page.problems == [], page.problems
+
+
+def test_a_design_pinned_while_the_modes_are_hidden_gets_its_modal_tables(page, server):
+    # truth: A pinned with the modal view hidden has no modal tables yet, even when B's are
+    # on the page; choosing the view computes them for A (the run on screen here: B's tables)
+    page.get_by_text("modal displacements", exact=True).click()
+    page.wait_for_function(f"() => ({_FIGURE_VIEWS})().includes('plot_modes')", timeout=30_000)
+    page.get_by_text("torque", exact=True).click()
+    page.wait_for_function(f"() => ({_FIGURE_VIEWS})().includes('plot_torque')", timeout=30_000)
+    page.locator("button:has-text('pin current as A')").click()
+    page.wait_for_function(_A_DRAWN.replace("OP", ">"), timeout=30_000)
+    page.get_by_text("modal displacements", exact=True).click()
+    page.wait_for_function(
+        "() => { const m = Bokeh.documents[0].get_model_by_name('A.modes');"
+        " if (m === null) return false; const d = m.data;"
+        " const x = d instanceof Map ? d.get('q1_x') : d.q1_x; return Number.isFinite(x[0]) }",
+        timeout=30_000)
+    seq = _seq(page)
+    session, = [s for s in server.sessions if s.pinned is not None and s.current_seq == seq]
+    q = session.pinned.result.q
+    for i in range(q.shape[1]):
+        a = series_table(page, "A", f"q{i + 1}")
+        assert np.array_equal(a["y"], series_table(page, "B", f"q{i + 1}")["y"])
+        assert a["y"].max() == q[:, i].max() and a["y"].min() == q[:, i].min()
+    page.locator("button:has-text('clear A')").click()
+    assert page.problems == [], page.problems
