@@ -73,6 +73,10 @@ def _wait_run_after(page, seq, timeout=60_000):
     return page.evaluate(RUN_INFO)
 
 
+_FIGURE_VIEWS = ("() => [...Bokeh.index.query((v) => v.model.type === 'Figure')]"
+                 ".map((v) => v.model.name)")
+
+
 def _status(page) -> str:
     return model_text(page, "status")
 
@@ -269,6 +273,9 @@ def test_zooming_in_redraws_the_window_at_full_resolution(page, server):
 def test_a_gain_change_sends_only_the_time_plots(page, server):
     # truth: the sensitivity curve depends on the shaper only, so moving a gain leaves it as
     # the page holds it (not sent again), while a new shaper sends it; the typed field follows
+    page.get_by_text("shaper sensitivity", exact=True).click()     # B.sens is in the page
+    page.wait_for_function(f"() => ({_FIGURE_VIEWS})().includes('plot_sensitivity')",
+                           timeout=30_000)
     seq = _seq(page)
     page.evaluate("() => { Bokeh.documents[0].get_model_by_name('vsofc.lam').value = 0.61 }")
     info = _wait_run_after(page, seq)
@@ -285,4 +292,70 @@ def test_a_gain_change_sends_only_the_time_plots(page, server):
     assert set(t["sources_sent"]) == {"sens", "series"}
     assert not np.array_equal(np.asarray(source_data(page, "B.sens")["y"]), sens0)
     assert _seq(page) == info["seq"]              # no run of a field's own update followed
+    assert page.problems == [], page.problems
+
+
+def test_one_secondary_view_at_a_time(page, server):
+    # truth: the page builds (so paints at each run) the hub angle and the chosen view only;
+    # a view chosen is drawn from the data the page already holds
+    assert sorted(page.evaluate(_FIGURE_VIEWS)) == ["plot_angle", "plot_torque"]
+    # the page's style-sheet writes skip an unchanged text (docs/explore.md, "Latency")
+    assert page.evaluate("() => Bokeh.require('core/dom').InlineStyleSheet.prototype._update"
+                         ".__fs_changed_only === true")
+    page.get_by_text("vibration energy", exact=True).click()
+    page.wait_for_function(f"() => {{ const n = ({_FIGURE_VIEWS})(); return n.length === 2 &&"
+                           " n.includes('plot_angle') && n.includes('plot_energy') }",
+                           timeout=30_000)
+    page.wait_for_function("() => Bokeh.index.query_one((v) => v.model.name === 'plot_energy')"
+                           ".is_displayed", timeout=30_000)
+    seq = _seq(page)
+    page.evaluate("() => { Bokeh.documents[0].get_model_by_name('vsofc.lam').value = 0.66 }")
+    info = _wait_run_after(page, seq)
+    assert info["design"]["vsofc.lam"] == 0.66
+    page.get_by_text("shaper sensitivity", exact=True).click()
+    page.wait_for_function(f"() => {{ const n = ({_FIGURE_VIEWS})(); return n.length === 2 &&"
+                           " n.includes('plot_sensitivity') }", timeout=30_000)
+    # the modal displacements are computed and sent only while their view is on screen (their
+    # source is not even in the page before): choosing it sends the run's tables, every
+    # column's extremes kept
+    assert page.evaluate("() => Bokeh.documents[0].get_model_by_name('B.modes') === null")
+    page.get_by_text("modal displacements", exact=True).click()
+    page.wait_for_function(
+        "() => { const m = Bokeh.documents[0].get_model_by_name('B.modes');"
+        " if (m === null) return false; const d = m.data;"
+        " const x = d instanceof Map ? d.get('q1_x') : d.q1_x; return Number.isFinite(x[0]) }",
+        timeout=30_000)
+    page.wait_for_function(f"() => ({_FIGURE_VIEWS})().includes('plot_modes')", timeout=30_000)
+    session, = [s for s in server.sessions if s.current is not None
+                and s.current_seq == info["seq"] and s._modes_shown]
+    q = session.current.result.q
+    for i in range(q.shape[1]):
+        y = np.asarray(series_table(page, "B", f"q{i + 1}")["y"])
+        assert y.max() == q[:, i].max() and y.min() == q[:, i].min()
+    assert page.problems == [], page.problems
+
+
+def test_a_design_pinned_while_the_modes_are_hidden_gets_its_modal_tables(page, server):
+    # truth: A pinned with the modal view hidden has no modal tables yet, even when B's are
+    # on the page; choosing the view computes them for A (the run on screen here: B's tables)
+    page.get_by_text("modal displacements", exact=True).click()
+    page.wait_for_function(f"() => ({_FIGURE_VIEWS})().includes('plot_modes')", timeout=30_000)
+    page.get_by_text("torque", exact=True).click()
+    page.wait_for_function(f"() => ({_FIGURE_VIEWS})().includes('plot_torque')", timeout=30_000)
+    page.locator("button:has-text('pin current as A')").click()
+    page.wait_for_function(_A_DRAWN.replace("OP", ">"), timeout=30_000)
+    page.get_by_text("modal displacements", exact=True).click()
+    page.wait_for_function(
+        "() => { const m = Bokeh.documents[0].get_model_by_name('A.modes');"
+        " if (m === null) return false; const d = m.data;"
+        " const x = d instanceof Map ? d.get('q1_x') : d.q1_x; return Number.isFinite(x[0]) }",
+        timeout=30_000)
+    seq = _seq(page)
+    session, = [s for s in server.sessions if s.pinned is not None and s.current_seq == seq]
+    q = session.pinned.result.q
+    for i in range(q.shape[1]):
+        a = series_table(page, "A", f"q{i + 1}")
+        assert np.array_equal(a["y"], series_table(page, "B", f"q{i + 1}")["y"])
+        assert a["y"].max() == q[:, i].max() and a["y"].min() == q[:, i].min()
+    page.locator("button:has-text('clear A')").click()
     assert page.problems == [], page.problems

@@ -96,6 +96,9 @@ class ExplorerSession:
         self._applied_seq = 0
         self._syncing = False
         self._window = None
+        #: whether the modal-displacement view is on screen: only then does a run read
+        #: ``SimResult.q`` (computed on first read) and send its tables
+        self._modes_shown = False
         self._campaign_thread = None
         self._closed = False
         self._received = {}       # seq -> time.time() the change reached the server
@@ -116,8 +119,10 @@ class ExplorerSession:
     # -- layout -----------------------------------------------------------------------------
     def _build(self):
         from bokeh.layouts import column, row
-        from bokeh.models import (Button, Checkbox, CheckboxGroup, ColumnDataSource, Div,
-                                  InlineStyleSheet, Range1d, Select, Slider, Span, TextInput)
+        from bokeh.models import (Button, Checkbox, CheckboxGroup, ColumnDataSource,
+                                  Div,
+                                  InlineStyleSheet, Range1d, Select, Slider, Span, RadioButtonGroup,
+                                  TextInput)
         from bokeh.plotting import figure
 
         st = self.state
@@ -196,13 +201,18 @@ class ExplorerSession:
         # The time plots of a design draw from ONE source ("B.series", "A.series"), one pair of
         # columns per table ("angle_x", "angle_theta", ...; the tables padded with NaN to one
         # length): Bokeh sends one message per changed property, so a run's data is one
-        # message, and the page paints once (see docs/explore.md, "Latency").
+        # message, and the page paints once (see docs/explore.md, "Latency"). The modal
+        # displacements have their own ("B.modes", "A.modes"), set only while their view is
+        # on screen (a run then sends two data messages).
         self.tables = {"angle": ("theta", "theta_ref"), "torque": ("command", "applied"),
-                       **{f"q{i + 1}": ("y",) for i in range(n)}, "energy": ("y",)}
+                       "energy": ("y",)}
+        self.mode_tables = {f"q{i + 1}": ("y",) for i in range(n)}
         self.sources = {}
         for ab in ("A", "B"):
             self.sources[f"{ab}.series"] = ColumnDataSource(data=_pack(self._no_tables()),
                                                             name=f"{ab}.series")
+            self.sources[f"{ab}.modes"] = ColumnDataSource(
+                data=_pack(self._no_tables(self.mode_tables)), name=f"{ab}.modes")
             self.sources[f"{ab}.sens"] = ColumnDataSource(
                 data={"x": np.zeros(0), "y": np.zeros(0)}, name=f"{ab}.sens")
         f1 = fig("hub angle", "deg", x_range=self.x_range)
@@ -214,11 +224,13 @@ class ExplorerSession:
             f.xaxis.axis_label = "t [s]"
             f.name = f"plot_{name}"
         f5.xaxis.axis_label = "ω [rad/s]"
+        f5.name = "plot_sensitivity"
         S = self.sources
         kwA = dict(color=A_COLOR, line_dash="dashed", line_width=1.2)
 
         def line(f, ab, table, col, **kw):
-            return f.line(f"{table}_x", f"{table}_{col}", source=S[f"{ab}.series"], **kw)
+            src = S[f"{ab}.modes" if table in self.mode_tables else f"{ab}.series"]
+            return f.line(f"{table}_x", f"{table}_{col}", source=src, **kw)
 
         a_lines = {f1: [line(f1, "A", "angle", "theta", **kwA)]}
         line(f1, "B", "angle", "theta_ref", color="#ff7f0e", line_dash="dotted",
@@ -303,11 +315,26 @@ class ExplorerSession:
         header = Div(text=f"<b>flexslew explore</b>: {html.escape(st.base.name or 'scenario')} "
                           f"&mdash; {html.escape(st.base.description)}", width=1050,
                      stylesheets=[sheet])
+        # beside the hub angle, one of the other views at a time, chosen by the buttons above
+        # it: only the plots on screen are in the page, so a run paints (and lays out) two
+        # plots, not five (docs/explore.md, "Latency"). The others' data is set all the same
+        # (but the modal displacements', computed only while shown); a view chosen is put in
+        # the slot by the server, with its data. (Bokeh's Tabs hide the other panels with
+        # `visibility: hidden`: still painted at every run, and a hidden plot made its tabs
+        # lay themselves out again at every run.)
+        self._view_plots = [f2, f3, f4, f5]
+        self.w_view = RadioButtonGroup(name="view", labels=[
+            "torque", "modal displacements", "vibration energy", "shaper sensitivity"],
+            active=0)
+        self.view_slot = column(f2, name="view_slot")
+        self.views = column(self.w_view, self.view_slot)
+        self.w_view.on_change("active", self._on_view)
+        #: per design: whether the page's modal tables are those of the run it shows
+        self._has_modes = {"A": True, "B": False}
         # separate roots, placed by the page template: a change that makes one of them lay
         # itself out again (a plot whose axis labels grew, a new text) leaves the others be
         roots = {"controls": controls, "header": column(header, self.status),
-                 "plots_1": row(f1, f2), "plots_2": row(f3, f4), "plots_3": f5,
-                 "panel": column(self.metrics, actions)}
+                 "plots": row(f1, self.views), "panel": column(self.metrics, actions)}
         for name, model in roots.items():
             model.name = f"root_{name}"
             self.doc.add_root(model)
@@ -409,7 +436,9 @@ class ExplorerSession:
 
     def _draw(self, out, window) -> dict:
         """A run's data for the page: ``{"series": the time plots' tables (over ``window``)
-        packed into one source's columns, "sens": the sensitivity curve}``."""
+        packed into one source's columns, "sens": the sensitivity curve, "modes": the modal
+        displacements' tables, packed, only while their view is on screen}``."""
+        modes = self._modes_shown
         r = out.result
         t = r.t
         cols = FRAME_WIDTH
@@ -425,15 +454,18 @@ class ExplorerSession:
              "torque": table(command=r.torque_command, applied=r.torque)}
         # one table per mode: a shared one would carry the union of five modes' extremes
         # into each of five lines (5x the points the browser maps)
-        q = np.ascontiguousarray(r.q.T)      # one pass; then each mode's scan is sequential
-        for i in range(q.shape[0]):
-            d[f"q{i + 1}"] = table(y=q[i])
         d["energy"] = table(y=np.maximum(e, max(top * ENERGY_RANGE, 1e-300)))
-        return {"sens": self._sensitivity(out), "series": _pack(d)}     # sent in this order
+        # sent in this order: the sensitivity curve (when it changed), the time plots, the
+        # modal displacements (only while shown: "modes" absent otherwise)
+        draw = {"sens": self._sensitivity(out), "series": _pack(d)}
+        if modes:
+            q = np.ascontiguousarray(r.q.T)  # one pass; then each mode's scan is sequential
+            draw["modes"] = _pack({f"q{i + 1}": table(y=q[i]) for i in range(q.shape[0])})
+        return draw
 
-    def _no_tables(self) -> dict:
+    def _no_tables(self, tables=None) -> dict:
         return {key: {"x": np.zeros(0), **{c: np.zeros(0) for c in cols}}
-                for key, cols in self.tables.items()}
+                for key, cols in (self.tables if tables is None else tables).items()}
 
     def _sensitivity(self, out) -> dict:
         from ..shaping import sensitivity
@@ -486,6 +518,7 @@ class ExplorerSession:
                 self.nominal_src.data = {"x": w_nom, "y0": np.zeros_like(w_nom),
                                          "y1": np.full_like(w_nom, 0.5)}
             sent = self._set_draw("B", draw)
+            self._place_view()
             # the run's line is the panel's head (one text for the page to render, not two);
             # the status line above the plots keeps messages, and is cleared by a good run
             self._run_line = _msg(f"run {seq}: simulated {out.scenario.duration_s:g} s in "
@@ -520,12 +553,37 @@ class ExplorerSession:
         """Give the sources of ``ab`` their new tables; a table equal to the one the page holds
         (the sensitivity curve while only a gain moves) is not sent again. The keys sent."""
         sent = []
+        self._has_modes[ab] = "modes" in draw
         for key, data in draw.items():
             src = self.sources[f"{ab}.{key}"]
             if not _same_table(src.data, data):
                 src.data = data
                 sent.append(key)
         return sent
+
+    # -- the view beside the hub angle --------------------------------------------------------
+    _MODES_VIEW = 1          # index of "modal displacements" among the view buttons
+
+    def _on_view(self, attr, old, new):
+        self._modes_shown = new == self._MODES_VIEW
+        self._place_view()
+
+    def _place_view(self):
+        """Put the chosen view in the slot; the modal displacements only with their tables
+        (computed now for the runs on screen when the page has none: the plot is shown when
+        they arrive, never empty)."""
+        want = self.w_view.active
+        stale = not self._has_modes["B"] or (self.pinned is not None
+                                             and not self._has_modes["A"])
+        if want == self._MODES_VIEW and stale and self.current is not None:
+            self._redraw()
+            return
+        plot = self._view_plots[want]
+        if self.view_slot.children[0] is not plot:
+            self.view_slot.children = [plot]
+
+    def _redraw(self):
+        self.redraw.submit((self._window, self.current, self.pinned, self.current_seq))
 
     # -- zoom: re-decimate the visible window -------------------------------------------------
     def _on_window(self, attr, old, new):
@@ -534,7 +592,7 @@ class ExplorerSession:
             return
         dur = float(self.state.base.duration_s)
         self._window = None if (lo <= 0 and hi >= dur) else (float(lo), float(hi))
-        self.redraw.submit((self._window, self.current, self.pinned, self.current_seq))
+        self._redraw()
 
     def _compute_window(self, value):
         window, cur, pin, seq = value
@@ -554,6 +612,8 @@ class ExplorerSession:
                 self._set_draw("B", b)
             if a:
                 self._set_draw("A", a)
+            if b and seq == self.current_seq:
+                self._place_view()
         finally:
             self.doc.unhold()
 
@@ -592,6 +652,7 @@ class ExplorerSession:
         self.doc.hold("combine")
         try:
             self._set_draw("A", {"series": _pack(self._no_tables()),
+                                 "modes": _pack(self._no_tables(self.mode_tables)),
                                  "sens": {"x": np.zeros(0), "y": np.zeros(0)}})
             self._show_a(False)
             self._show_metrics()
@@ -673,18 +734,35 @@ class ExplorerSession:
         self.redraw.close(timeout=2.0)
 
 
+#: BokehJS 3.x rewrites the position style sheet of every renderer at each paint
+#: (``InlineStyleSheet._update`` sets the ``<style>`` element's text, unchanged or not): each
+#: write makes the browser parse the sheet and, at the next CSS read of the paint (BokehJS reads
+#: the ``--bk-*`` variables of every visual), recompute styles. Writing only a changed text is
+#: the same DOM; the page gets it from this script, applied only where BokehJS has that method
+#: (``tests/test_explore_browser.py`` checks it is active on the installed Bokeh).
+_SAME_STYLE_JS = """
+(() => {
+  const dom = window.Bokeh && Bokeh.require ? Bokeh.require("core/dom") : null;
+  const S = dom ? dom.InlineStyleSheet : null;
+  const write = S ? S.prototype._update : null;
+  if (typeof write !== "function" || write.__fs_changed_only) return;
+  const changed_only = function (css) {
+    if (this.el === undefined || this.el.textContent !== css) write.call(this, css);
+  };
+  changed_only.__fs_changed_only = true;
+  S.prototype._update = changed_only;
+})();
+"""
+
 _TEMPLATE = """{% extends base %}
 {% block contents %}
+<script>""" + _SAME_STYLE_JS + """</script>
 <div style="display: flex; flex-direction: row; gap: 8px;">
   <div>{{ embed(roots.root_controls) }}</div>
   <div>
     {{ embed(roots.root_header) }}
-    {{ embed(roots.root_plots_1) }}
-    {{ embed(roots.root_plots_2) }}
-    <div style="display: flex; flex-direction: row; gap: 8px;">
-      <div>{{ embed(roots.root_plots_3) }}</div>
-      <div>{{ embed(roots.root_panel) }}</div>
-    </div>
+    {{ embed(roots.root_plots) }}
+    {{ embed(roots.root_panel) }}
   </div>
 </div>
 <div style="display: none;">{{ embed(roots.run_info) }}</div>
