@@ -299,9 +299,14 @@ def test_one_secondary_view_at_a_time(page, server):
     # truth: the page builds (so paints at each run) the hub angle and the chosen view only;
     # a view chosen is drawn from the data the page already holds
     assert sorted(page.evaluate(_FIGURE_VIEWS)) == ["plot_angle", "plot_torque"]
-    # the page's style-sheet writes skip an unchanged text (docs/explore.md, "Latency")
-    assert page.evaluate("() => Bokeh.require('core/dom').InlineStyleSheet.prototype._update"
-                         ".__fs_changed_only === true")
+    # the page's style-sheet writes skip an unchanged text (docs/explore.md, "Latency"),
+    # wherever the installed BokehJS has the method the script wraps (None: it has not)
+    patched = page.evaluate("() => { const d = Bokeh.require('core/dom');"
+                            " const S = d ? d.InlineStyleSheet : null;"
+                            " const f = S ? S.prototype._update : null;"
+                            " return typeof f === 'function' ? f.__fs_changed_only === true"
+                            " : null }")
+    assert patched is not False
     page.get_by_text("vibration energy", exact=True).click()
     page.wait_for_function(f"() => {{ const n = ({_FIGURE_VIEWS})(); return n.length === 2 &&"
                            " n.includes('plot_angle') && n.includes('plot_energy') }",
