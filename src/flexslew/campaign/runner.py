@@ -523,6 +523,41 @@ class _Progress:
             self.p.stop()
 
 
+# --- the collector -----------------------------------------------------------------------------
+
+class _start_up_objects_frozen:
+    """Keep the cyclic garbage collector off the objects that exist when the run starts.
+
+    By then the process holds some 250 000 objects (NumPy, SciPy, Numba, pyarrow, the
+    scenario), none of them garbage; every full collection during the run (one each time the
+    objects surviving collections grow by a quarter: the report's imports, pyarrow's pandas)
+    walked all of them again. ``gc.freeze()`` moves them to the collector's permanent
+    generation for the ``with`` body and ``gc.unfreeze()`` gives them back, so that the
+    process is as before afterwards. Nothing is done when the caller has frozen objects
+    itself (``gc.get_freeze_count()`` not 0: their freeze is theirs to undo), or when the
+    collector is off.
+    """
+
+    def __enter__(self):
+        import gc
+        self.active = gc.isenabled() and gc.get_freeze_count() == 0
+        if self.active:
+            gc.freeze()
+        return self
+
+    def refreeze(self):
+        """Freeze again (after the report's imports: long-lived objects too)."""
+        if self.active:
+            import gc
+            gc.freeze()
+
+    def __exit__(self, *exc):
+        if self.active:
+            import gc
+            gc.unfreeze()
+        return False
+
+
 # --- the campaign ------------------------------------------------------------------------------
 
 def _preload_report() -> None:
@@ -632,15 +667,16 @@ def run_campaign(campaign, out, *, scheduler=None, workers=None, resume=False,
         from .manifest import campaign_from_manifest
         campaign_from_manifest(campaign.manifest(), "campaign.json (to be written)")
         store = Store(out, create=not resume)       # --resume needs the directory
-        with store.dir.lock("flexslew campaign" + (" --resume" if resume else "")):
+        with store.dir.lock("flexslew campaign" + (" --resume" if resume else "")), \
+                _start_up_objects_frozen() as frozen:
             return _run_locked(campaign, store, scheduler, workers, resume, bar, on_chunk,
-                               report, log, (t0, c0), (t_draw, c_draw))
+                               report, log, (t0, c0), (t_draw, c_draw), frozen)
     finally:
         bar.close()
 
 
 def _run_locked(campaign, store, scheduler, workers, resume, bar, on_chunk, report, log, start,
-                draw):
+                draw, frozen=None):
     (t0, c0), (t_draw, c_draw) = start, draw
     manifest = store.prepare(campaign, resume=resume)
     cid = manifest["campaign_id"]
@@ -685,6 +721,8 @@ def _run_locked(campaign, store, scheduler, workers, resume, bar, on_chunk, repo
                 if preload:
                     preload = False
                     _preload_report()
+                    if frozen is not None:
+                        frozen.refreeze()
                 for f in sorted(ex.wait_any(pending), key=lambda f: f.chunk):
                     pending.discard(f)
                     k = f.chunk

@@ -38,6 +38,28 @@ def register(app: typer.Typer) -> None:
     app.add_typer(campaign_app, name="campaign")
 
 
+_EXIT_HOOK: list = []
+
+
+def _no_collection_at_exit() -> None:
+    """Let the process end without the garbage collector walking every object it imported.
+
+    At exit the interpreter runs full collections while it tears its modules down; after a
+    campaign (NumPy, SciPy, Numba, pyarrow, pandas, matplotlib: some 250 000 objects) that was
+    0.4-0.6 s of CPU after the last file was written (benchmarks/README.md). An ``atexit``
+    ``gc.freeze()`` (registered once per process, run before the teardown) moves the objects
+    out of the collector's reach: reference counting still frees what it frees, and the
+    operating system takes the rest back. Every file of the campaign is written and closed
+    before (OutputDir), and the standard streams are flushed by the interpreter itself.
+    """
+    if not _EXIT_HOOK:
+        import atexit
+        import gc
+
+        atexit.register(gc.freeze)
+        _EXIT_HOOK.append(gc.freeze)
+
+
 @campaign_app.command("run")
 def run(
     scenario: str = typer.Argument(..., help="Shipped scenario name or path to a .toml file."),
@@ -91,6 +113,7 @@ def run(
     import sys
     from dataclasses import replace
 
+    _no_collection_at_exit()
     from flexslew.campaign import Campaign, load_cases, run_campaign
     from flexslew.campaign.definition import (MAX_CHUNK_SIZE, MAX_SAMPLES, MAX_SEED,
                                               check_count)
