@@ -28,7 +28,7 @@ from .errors import ControllerError, DivergenceError, ShaperError, ShortRunWarni
 from .metrics import METRIC_KEYS, RESIDUAL_AFTER, STEP_RELATIVE
 from .model import FlexibleSpacecraft
 from .reference import ReferenceModel
-from .result import PhysicalSeries, SimResult
+from .result import PhysicalSeries, SharedSeries, SimResult
 from .uncertainty import Uncertainty
 
 __all__ = ["simulate", "simulate_batch", "Sample", "BatchResult", "steps_for", "COMMAND_MODES"]
@@ -653,13 +653,16 @@ def simulate(plant: FlexibleSpacecraft, controller, *, reference: ReferenceModel
     th, rt, Tc, T, S, g, E = (np.array(o[:, 0]) if i in (4, 5) else o[:, 0]
                               for i, o in enumerate(r["outs"]))
     t = _TIMES.get((steps, np.float64(dt).tobytes()) if steps <= REF_CACHE_STEPS else None,
-                   lambda: np.arange(steps + 1) * dt).copy()
-    ref = r["ref"]                  # possibly shared with other runs (cache): the result copies
+                   lambda: np.arange(steps + 1) * dt)
+    # the time grid and the reference arrays may be shared with other runs (the caches): the
+    # result copies each on its first read (SharedSeries), a metrics-only caller never does
+    ref = r["ref"]
     return SimResult(
-        t=t, theta=th, theta_rate=rt, q=phys, q_rate=phys,
+        t=SharedSeries(t), theta=th, theta_rate=rt, q=phys, q_rate=phys,
         torque_command=Tc, torque=T, S=S, gamma=g, energy=E,
-        theta_ref=ref["theta_m"].copy(), theta_ref_rate=ref["theta_m_rate"].copy(),
-        torque_ref=ref["T_m"].copy(), command=ref["r_s"].copy(), disturbance=r["dist"][:, 0],
+        theta_ref=SharedSeries(ref["theta_m"]), theta_ref_rate=SharedSeries(ref["theta_m_rate"]),
+        torque_ref=SharedSeries(ref["T_m"]), command=SharedSeries(ref["r_s"]),
+        disturbance=r["dist"][:, 0],
         plant=plant, true_plant=r["plants"][0], controller=controller,
         reference=_result_reference(r["reference"], command), shaper=shaper,
         actuator=sample.actuator,

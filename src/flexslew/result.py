@@ -31,6 +31,22 @@ class PhysicalSeries:
         return modal_to_physical(self.xi, np.ascontiguousarray(cols))
 
 
+class SharedSeries:
+    """A series the run shares with the engine's caches (the time grid, the reference
+    trajectory and the shaped command of runs with the same plant, reference, shaper and
+    ``dt``: ``engine._reference_arrays``), not yet copied. :class:`SimResult` gives its own
+    copy on the first read, so a run whose caller reads only the metrics does not copy them,
+    and no caller can change what another run reads."""
+
+    __slots__ = ("array",)
+
+    def __init__(self, array: np.ndarray):
+        self.array = array
+
+    def compute(self, which: str) -> np.ndarray:
+        return self.array.copy()
+
+
 class Channels(Mapping):
     """The recorded channels of a run: a read-only, picklable mapping name -> series, in the
     order the controller names them (``controller.channels``)."""
@@ -63,8 +79,10 @@ class Channels(Mapping):
 
 
 class _Lazy:
-    """A data descriptor for the ``q`` / ``q_rate`` fields: the value given to the constructor
-    is kept; a :class:`PhysicalSeries` is replaced by its array on the first read."""
+    """A data descriptor for the fields the engine may fill lazily (``q``, ``q_rate``, the
+    time grid, the reference and the command): the value given to the constructor is kept; a
+    :class:`PhysicalSeries` or :class:`SharedSeries` is replaced by its array on the first
+    read."""
 
     def __init__(self, name: str):
         self.name = name
@@ -74,7 +92,7 @@ class _Lazy:
             return self
         d = obj.__dict__
         v = d[self.name]
-        if isinstance(v, PhysicalSeries):      # only the series read (the explorer draws q)
+        if isinstance(v, (PhysicalSeries, SharedSeries)):    # only the series read
             v = d[self.name] = v.compute(self.name)
         return v
 
@@ -212,6 +230,8 @@ class SimResult:
                    for f in fields(self) if isinstance(getattr(self, f.name), np.ndarray))
 
 
-# q and q_rate: lazy fields (the engine passes a PhysicalSeries; any caller may pass arrays)
-SimResult.q = _Lazy("q")
-SimResult.q_rate = _Lazy("q_rate")
+# lazy fields: the engine passes a PhysicalSeries (q, q_rate) or a SharedSeries (the time grid,
+# the reference, the command); any caller may pass arrays
+for _name in ("q", "q_rate", "t", "theta_ref", "theta_ref_rate", "torque_ref", "command"):
+    setattr(SimResult, _name, _Lazy(_name))
+del _name
