@@ -11,11 +11,19 @@ time of the thread that ran it), then one ``PHASECPU {...}`` JSON line: CPU seco
 whole process (all threads) up to the executor's start, in the run phase (executor start to
 ``finalize``), and after it; the total; and ``estimate_2core`` = before + run / 2 + after, a
 model of the command alone on 2 cores (the run phase uses both, the rest one), not a
-measurement.
+measurement. ``gc_collections`` / ``gc_cpu`` count the cyclic garbage collector's collections
+by generation and their CPU time (``gc.callbacks``, every thread) up to that line.
+
+At exit it prints one ``EXITCPU {...}`` JSON line from an ``atexit`` handler registered before
+anything else (so it runs after every other one, the command's own included): the process's
+CPU time then. The interpreter's teardown after it (module clean-up and its garbage
+collections) is the process's total CPU (``/usr/bin/time``: user + sys) minus that.
 
 Run: ``python benchmarks/campaign_phases.py campaign vsofc-sc-is --samples 1000 --out DIR --json``
+(``/usr/bin/time -f "%e %U %S" python benchmarks/campaign_phases.py ...`` for the teardown)
 """
 
+import atexit
 import json
 import os
 import sys
@@ -23,6 +31,33 @@ import threading
 import time
 
 T0 = time.perf_counter()
+
+
+GC = {"n": [0, 0, 0], "cpu": [0.0, 0.0, 0.0]}      # collections and their CPU, by generation
+_GC_START = {}
+
+
+def _gc_callback(phase, info):
+    """Count each collection of the cyclic garbage collector and its CPU time (it holds the
+    GIL, so the thread that runs it does nothing else meanwhile)."""
+    key = threading.get_ident()
+    if phase == "start":
+        _GC_START[key] = time.thread_time()
+    elif key in _GC_START:
+        g = info["generation"]
+        GC["n"][g] += 1
+        GC["cpu"][g] += time.thread_time() - _GC_START.pop(key)
+
+
+def _at_exit():
+    print("EXITCPU " + json.dumps({"process_cpu_at_exit": time.process_time(),
+                                   "wall_at_exit": time.perf_counter() - T0}), file=sys.stderr)
+
+
+atexit.register(_at_exit)
+import gc  # noqa: E402
+
+gc.callbacks.append(_gc_callback)
 EVENTS = []          # (label, wall start, wall end, thread name, thread CPU)
 FIRST_CPU = {}       # label -> process CPU time at its first call
 
@@ -79,7 +114,9 @@ def main(argv):
     print("PHASECPU " + json.dumps({
         "to_run_start": before, "run": run, "finalize_and_report": after,
         "report": report_cpu, "total": end, "estimate_2core": before + run / 2 + after,
-        "wall_total": time.perf_counter() - T0, "load_average": os.getloadavg()[0]}),
+        "wall_total": time.perf_counter() - T0, "load_average": os.getloadavg()[0],
+        "gc_collections": list(GC["n"]), "gc_cpu": [round(c, 4) for c in GC["cpu"]],
+        "gc_cpu_total": sum(GC["cpu"])}),
         file=sys.stderr)
 
 
