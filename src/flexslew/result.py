@@ -109,7 +109,9 @@ class SimResult:
     ``torque_command``, ``torque`` (applied, N m), ``S`` (switching
     function; NaN for PID), ``gamma`` (compensator state), ``energy`` (``E = q'^T q' + q^T K_qq q``
     over all modes of the true plant), the reference (``theta_ref``, ``theta_ref_rate``,
-    ``torque_ref``), the (shaped) ``command`` and the ``disturbance`` torque.
+    ``torque_ref``), the (shaped) ``command`` and the ``disturbance`` torque. ``t``, the
+    reference and ``command`` of a ``simulate`` run are the result's own copies, made on
+    first read from the engine's caches (:class:`SharedSeries`).
 
     ``channels``: the controller's recorded channels by name (a read-only mapping name ->
     series, in the order of ``controller.channels``: VSOFC ``S``, ``gamma``, ``w``; PID
