@@ -4,8 +4,26 @@ Hypothesis: under CI (``CI`` set, as ``.ci/run`` runs) every property test draws
 examples on every run (``derandomize``) and keeps no example database, so a submission's result
 cannot depend on a random search's luck; locally the search stays random and remembers what it
 found, which is how new failures are found (and then pinned as explicit tests).
+
+Parallel runs (``pytest -n ...``, pytest-xdist; the suite runs with ``-n auto --dist loadfile``
+by default, see ``pyproject.toml``): the workers are separate processes sharing Numba's on-disk
+cache (``src/flexslew/**/__pycache__``). Numba writes each data file and each index file
+atomically (a unique temporary file, then ``os.replace``), but adding an entry to a function's
+index is read-modify-write (``IndexDataCacheFile.save``: load the index, pick the first free
+data-file number, write the index, write the data). Two processes saving *different*
+signatures of one function at the same moment can both pick ``.1.nbc``; the index then names
+one signature's key and the data file may hold the other's code, which a later process would
+load for the wrong signature. ``_lock_numba_index_writes`` holds an exclusive ``flock`` on one
+lock file per cache directory around that read-modify-write in every test process, so the
+save is atomic between workers. (Same-signature saves need no lock: both write the same key and
+equivalent code. Loads need none: they read an index and a data file that are each replaced
+whole; a data file not yet written is a cache miss and a compile.) Subprocesses that tests
+start do not take the lock: what is left is a subprocess and a worker saving two signatures of
+one function within the same few milliseconds (in this suite three functions get two
+signatures: ``_kernels._py_output``, ``_kernels._py_update``, ``decimate._mark_extremes``).
 """
 
+import contextlib
 import os
 
 from hypothesis import settings
@@ -13,3 +31,32 @@ from hypothesis import settings
 settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
 if os.environ.get("CI"):
     settings.load_profile("ci")
+
+
+def _lock_numba_index_writes() -> None:
+    import fcntl
+
+    from numba.core import caching
+
+    cls = caching.IndexDataCacheFile
+    save = cls.save
+    if getattr(save, "_flexslew_locked", False):
+        return
+
+    def locked_save(self, key, data):
+        path = os.path.join(self._cache_path, "flexslew-index.lock")
+        with contextlib.ExitStack() as stack:
+            try:
+                fh = stack.enter_context(open(path, "a"))
+                fcntl.flock(fh, fcntl.LOCK_EX)
+            except OSError:
+                # no lock file possible here (read-only cache directory): Numba's own save
+                # then fails or succeeds exactly as without this wrapper
+                pass
+            return save(self, key, data)
+
+    locked_save._flexslew_locked = True
+    cls.save = locked_save
+
+
+_lock_numba_index_writes()
