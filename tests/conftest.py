@@ -38,13 +38,18 @@ def _lock_numba_index_writes() -> None:
 
     from numba.core import caching
 
-    cls = caching.IndexDataCacheFile
-    save = cls.save
-    if getattr(save, "_flexslew_locked", False):
+    cls = getattr(caching, "IndexDataCacheFile", None)
+    save = getattr(cls, "save", None)
+    if save is None or getattr(save, "_flexslew_locked", False):
+        # a Numba without this class or method (the bounds allow newer ones): nothing to wrap,
+        # and a parallel run is then as safe as that Numba's own cache makes it
         return
 
     def locked_save(self, key, data):
-        path = os.path.join(self._cache_path, "flexslew-index.lock")
+        cache_path = getattr(self, "_cache_path", None)
+        if not isinstance(cache_path, str):
+            return save(self, key, data)
+        path = os.path.join(cache_path, "flexslew-index.lock")
         with contextlib.ExitStack() as stack:
             try:
                 fh = stack.enter_context(open(path, "a"))
