@@ -477,3 +477,19 @@ def test_campaign_gaussian_disturbance_per_sample(tmp_path):
     for k in ("final_pointing_error_rad", "peak_energy", "peak_wheel_momentum_Nms"):
         assert tab.column(k)[1].as_py() == m[k], k
     assert tab.column("peak_energy")[0].as_py() != tab.column("peak_energy")[1].as_py()
+
+
+def test_wheel_spin_inertia_too_large_with_a_command_names_the_key(tmp_path):
+    # found by the fuzz above: with a [command], the command was sized on J_w before the wheels'
+    # check ran, and a too-large spin inertia gave the plant's "J = -0.27: must be > 0" instead
+    # of the key to fix
+    name = "skew60-vsofc-sc-scurve"
+    shutil.copy(s3.scenario3_path(name).parent / "two-arrays.csv", tmp_path / "two-arrays.csv")
+    doc = tomllib.loads(s3.scenario3_path(name).read_text())
+    assert "command" in doc
+    doc["wheels"]["spin_inertia_kgm2"] = 100.0
+    from flexslew.scenario import dumps_toml
+    p = tmp_path / "big-wheels.toml"
+    p.write_text(dumps_toml(doc))
+    with pytest.raises(ScenarioError, match=r"wheels\.spin_inertia_kgm2"):
+        s3.load(p)

@@ -792,6 +792,15 @@ def _build(sc: Scenario3, source: str, name: str, base) -> Run3:
                           f"duration_s = {sc.duration_s!r}")
     plant = _build_plant(sc.plant, base)
     actuator = _build_actuator(sc)
+    with _keyed("wheels"):
+        # the engine's own check, at load and before the command is sized on J_w: the wheels'
+        # spin inertia must leave J_w - D^T D > 0
+        Jw = plant.J - (actuator.spin_axis_inertia if actuator.n_wheels else 0.0)
+        D = plant.participation
+        if not np.linalg.eigvalsh(Jw - D.T @ D)[0] > 0:
+            raise _KeyProblem("wheels.spin_inertia_kgm2", "the wheels' spin inertia G diag(J_s) "
+                              "G^T leaves J_w - Delta^T Delta not positive definite; plant.J "
+                              "must include the wheels (reduce the spin inertia or check J)")
     command = None
     if sc.command is not None:
         if len(sc.slew.axis) != 3:
@@ -829,14 +838,6 @@ def _build(sc: Scenario3, source: str, name: str, base) -> Run3:
                duration=sc.duration_s, dt=sc.dt_s, substeps=sc.substeps, seed=sc.seed,
                disturbance=dist, tolerance=sc.tolerance_rad,
                residual_after=sc.residual_after_s, name=name, source=source, scenario=sc)
-    with _keyed("wheels"):
-        # the engine's own check, at load: the wheels' spin inertia must leave J_w - D^T D > 0
-        Jw = plant.J - (actuator.spin_axis_inertia if actuator.n_wheels else 0.0)
-        D = plant.participation
-        if not np.linalg.eigvalsh(Jw - D.T @ D)[0] > 0:
-            raise _KeyProblem("wheels.spin_inertia_kgm2", "the wheels' spin inertia G diag(J_s) "
-                              "G^T leaves J_w - Delta^T Delta not positive definite; plant.J "
-                              "must include the wheels (reduce the spin inertia or check J)")
     return run
 
 
