@@ -96,6 +96,8 @@ def _chunk_breakdown(cases, names, values, seeds, C, repeat=3) -> dict:
                (Disturbance, "sequence", "disturbance_draws"),
                (_kernels, "closed_loop", "compiled_loop"),
                (_kernels, "metrics_kernel", "metrics_kernel"),
+               # the batch metrics pass (issue 13; absent in older trees)
+               (_kernels, "metrics_batch", "metrics_batch"),
                # the sample-major copy the metrics read (issue 13; absent in older trees)
                (engine, "_sample_rows", "metrics_sample_rows")]
     targets = [t for t in targets if hasattr(t[0], t[1])]
