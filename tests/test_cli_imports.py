@@ -91,3 +91,38 @@ def test_public_names_resolve_to_their_defining_objects():
     with pytest.raises(AttributeError, match="no attribute 'no_such_name'"):
         flexslew.no_such_name  # noqa: B018
     from flexslew import simulate, FlexibleSpacecraft  # noqa: F401  (the usual spelling)
+
+
+def test_three_axis_kind_check_loads_no_three_axis_engine(tmp_path):
+    # the campaign command first asks whether the file is a three-axis scenario; that must not
+    # load the three-axis engine, controllers and builders (flexslew/three_axis/__init__.py,
+    # PEP 562). Truth: sys.modules of a fresh interpreter.
+    code = ("import json, sys\n"
+            "from flexslew.three_axis.scenario import is_three_axis\n"
+            "print(json.dumps([is_three_axis('vsofc-sc-is'), "
+            "is_three_axis('skew60-vsofc-sc-scurve'), sorted(m for m in sys.modules "
+            "if m.startswith('flexslew.three_axis.'))]))\n")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [str(SRC), *filter(None, [os.environ.get("PYTHONPATH")])]))
+    p = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path,
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    single, three, loaded = json.loads(p.stdout.splitlines()[-1])
+    assert (single, three) == (False, True)
+    assert loaded == ["flexslew.three_axis.scenario"], loaded
+
+
+def test_three_axis_public_names_resolve_to_their_defining_objects():
+    import importlib
+
+    import flexslew.three_axis as t3
+    for name in t3.__all__:
+        mod = importlib.import_module(f"flexslew.three_axis.{t3._LAZY[name]}")
+        assert getattr(t3, name) is getattr(mod, name), name
+    assert set(t3.__all__) == set(t3._LAZY)
+    ns = {}
+    exec("from flexslew.three_axis import *", ns)
+    assert set(t3.__all__) <= set(ns)
+    assert t3.campaign is importlib.import_module("flexslew.three_axis.campaign")
+    with pytest.raises(AttributeError, match="no attribute 'no_such_name'"):
+        t3.no_such_name  # noqa: B018

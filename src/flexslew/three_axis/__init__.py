@@ -1,13 +1,46 @@
-"""Three-axis slews of a flexible spacecraft with a reaction-wheel cluster (docs/three_axis.md)."""
+"""Three-axis slews of a flexible spacecraft with a reaction-wheel cluster (docs/three_axis.md).
 
-from .beams import Beam, beam_pair, from_beams
-from .controllers import PID3, VSOFC3
-from .panels import HingedPanel, from_hinged_panels
-from .plant import FlexibleSpacecraft3
-from .simulate import METRIC_KEYS3, Result3, simulate3, simulate3_batch
-from .slew import EigenAxisSlew
-from .wheels import BodyTorque, WheelCluster
+The public names below are imported on first use (PEP 562, as in ``flexslew``): a command that
+only asks whether a file is a three-axis scenario (``three_axis.scenario.is_three_axis``, the
+campaign command's first step) does not load the three-axis engine, controllers and builders.
+``from flexslew.three_axis import simulate3`` and ``flexslew.three_axis.simulate`` (any
+submodule) work as before.
+"""
+
+import importlib
+
+#: public name -> the submodule that defines it
+_LAZY = {
+    "Beam": "beams", "beam_pair": "beams", "from_beams": "beams",
+    "PID3": "controllers", "VSOFC3": "controllers",
+    "HingedPanel": "panels", "from_hinged_panels": "panels",
+    "FlexibleSpacecraft3": "plant",
+    "METRIC_KEYS3": "simulate", "Result3": "simulate", "simulate3": "simulate",
+    "simulate3_batch": "simulate",
+    "EigenAxisSlew": "slew",
+    "BodyTorque": "wheels", "WheelCluster": "wheels",
+}
 
 __all__ = ["FlexibleSpacecraft3", "WheelCluster", "BodyTorque", "PID3", "VSOFC3",
            "EigenAxisSlew", "simulate3", "simulate3_batch", "Result3", "METRIC_KEYS3",
            "HingedPanel", "from_hinged_panels", "Beam", "beam_pair", "from_beams"]
+
+
+def __getattr__(name):
+    mod = _LAZY.get(name)
+    if mod is not None:
+        value = getattr(importlib.import_module(f"{__name__}.{mod}"), name)
+        globals()[name] = value          # the next access is a plain attribute
+        return value
+    if not name.startswith("__"):
+        # a submodule (``flexslew.three_axis.campaign``), as when this file imported them eagerly
+        try:
+            return importlib.import_module(f"{__name__}.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"{__name__}.{name}":
+                raise
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))
