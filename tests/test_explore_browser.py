@@ -295,6 +295,13 @@ def test_a_gain_change_sends_only_the_time_plots(page, server):
     assert page.problems == [], page.problems
 
 
+#: page check: design WHO's modal tables are on the page, with data (its source ``WHO.modes``)
+_MODES_TABLES = ("() => { const m = Bokeh.documents[0].get_model_by_name('WHO.modes');"
+                 " if (m === null) return false; const d = m.data;"
+                 " const x = d instanceof Map ? d.get('q1_x') : d.q1_x;"
+                 " return Number.isFinite(x[0]) }")
+
+
 def test_one_secondary_view_at_a_time(page, server):
     # truth: the page builds (so paints at each run) the hub angle and the chosen view only;
     # a view chosen is drawn from the data the page already holds
@@ -325,11 +332,7 @@ def test_one_secondary_view_at_a_time(page, server):
     # column's extremes kept
     assert page.evaluate("() => Bokeh.documents[0].get_model_by_name('B.modes') === null")
     page.get_by_text("modal displacements", exact=True).click()
-    page.wait_for_function(
-        "() => { const m = Bokeh.documents[0].get_model_by_name('B.modes');"
-        " if (m === null) return false; const d = m.data;"
-        " const x = d instanceof Map ? d.get('q1_x') : d.q1_x; return Number.isFinite(x[0]) }",
-        timeout=30_000)
+    page.wait_for_function(_MODES_TABLES.replace("WHO", "B"), timeout=30_000)
     page.wait_for_function(f"() => ({_FIGURE_VIEWS})().includes('plot_modes')", timeout=30_000)
     session, = [s for s in server.sessions if s.current is not None
                 and s.current_seq == info["seq"] and s._modes_shown]
@@ -350,11 +353,7 @@ def test_a_design_pinned_while_the_modes_are_hidden_gets_its_modal_tables(page, 
     page.locator("button:has-text('pin current as A')").click()
     page.wait_for_function(_A_DRAWN.replace("OP", ">"), timeout=30_000)
     page.get_by_text("modal displacements", exact=True).click()
-    page.wait_for_function(
-        "() => { const m = Bokeh.documents[0].get_model_by_name('A.modes');"
-        " if (m === null) return false; const d = m.data;"
-        " const x = d instanceof Map ? d.get('q1_x') : d.q1_x; return Number.isFinite(x[0]) }",
-        timeout=30_000)
+    page.wait_for_function(_MODES_TABLES.replace("WHO", "A"), timeout=30_000)
     seq = _seq(page)
     session, = [s for s in server.sessions if s.pinned is not None and s.current_seq == seq]
     q = session.pinned.result.q

@@ -8,7 +8,7 @@ Numba and the engine until a command needs them. ``from flexslew import simulate
 ``flexslew.simulate`` work as before; so does ``flexslew.engine`` (any submodule).
 """
 
-import importlib
+from ._lazy import lazy_names
 
 __version__ = "0.1.0"
 
@@ -46,21 +46,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name):
-    mod = _LAZY.get(name)
-    if mod is not None:
-        value = getattr(importlib.import_module(f"{__name__}.{mod}"), name)
-        globals()[name] = value          # the next access is a plain attribute
-        return value
-    if not name.startswith("__"):
-        # a submodule (``flexslew.engine``), as when this file imported them eagerly
-        try:
-            return importlib.import_module(f"{__name__}.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"{__name__}.{name}":
-                raise
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_names(__name__, globals(), _LAZY, __all__)

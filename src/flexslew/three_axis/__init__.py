@@ -7,7 +7,7 @@ campaign command's first step) does not load the three-axis engine, controllers 
 submodule) work as before.
 """
 
-import importlib
+from .._lazy import lazy_names
 
 #: public name -> the submodule that defines it
 _LAZY = {
@@ -26,21 +26,4 @@ __all__ = ["FlexibleSpacecraft3", "WheelCluster", "BodyTorque", "PID3", "VSOFC3"
            "HingedPanel", "from_hinged_panels", "Beam", "beam_pair", "from_beams"]
 
 
-def __getattr__(name):
-    mod = _LAZY.get(name)
-    if mod is not None:
-        value = getattr(importlib.import_module(f"{__name__}.{mod}"), name)
-        globals()[name] = value          # the next access is a plain attribute
-        return value
-    if not name.startswith("__"):
-        # a submodule (``flexslew.three_axis.campaign``), as when this file imported them eagerly
-        try:
-            return importlib.import_module(f"{__name__}.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"{__name__}.{name}":
-                raise
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_names(__name__, globals(), _LAZY, __all__)
