@@ -107,19 +107,9 @@ class Controller:
     def initial_state(self) -> np.ndarray:
         return np.zeros(self.n_states)
 
-    # The protocol's required methods (rules above): register() refuses a class that does not
-    # define them; these bodies are reached only by an unregistered subclass called directly.
-    def output(self, x, signals: Signals, b_hat: float, dt: float):
-        raise NotImplementedError(f"{type(self).__name__}.output: a controller must define "
-                                  f"output (protocol rule: the law, torque command u_c)")
-
-    def update(self, x, signals: Signals, b_hat: float, u_c: float, T: float, dt: float):
-        raise NotImplementedError(f"{type(self).__name__}.update: a controller must define "
-                                  f"update (protocol rule: the state step, given applied T)")
-
-    def as_array(self, b_hat: float, dt: float | None = None) -> np.ndarray:
-        raise NotImplementedError(f"{type(self).__name__}.as_array: a compiled controller must "
-                                  f"define its kernel parameters (PythonController does not)")
+    # The protocol's required methods, output and update (rules 5, 6), and, for a compiled
+    # law, as_array (rule 8), are the subclass's own: there is no base body to inherit, and
+    # register() refuses a class that does not define them.
 
 
 class PythonController(Controller):
@@ -178,7 +168,7 @@ def register(cls):
                               f"the compiled kernel, one of {sorted(KERNEL_CODES)}")
     # the protocol's required methods: refused here, at registration, not at first use
     need = ("output", "update") + (() if KERNEL_CODES[cls.code] == "python" else ("as_array",))
-    missing = [m for m in need if getattr(cls, m) is getattr(Controller, m)]
+    missing = [m for m in need if not callable(getattr(cls, m, None))]
     if missing:
         raise ControllerError(f"{cls.__name__}: must define {', '.join(missing)} (the "
                               f"controller protocol, docs/controllers.md; as_array only for a "
