@@ -119,10 +119,9 @@ class ExplorerSession:
     # -- layout -----------------------------------------------------------------------------
     def _build(self):
         from bokeh.layouts import column, row
-        from bokeh.models import (Button, Checkbox, CheckboxGroup, ColumnDataSource,
-                                  Div,
-                                  InlineStyleSheet, Range1d, Select, Slider, Span, RadioButtonGroup,
-                                  TextInput)
+        from bokeh.models import (Button, Checkbox, CheckboxGroup, ColumnDataSource, Div,
+                                  InlineStyleSheet, RadioButtonGroup, Range1d, Select, Slider,
+                                  Span, TextInput)
         from bokeh.plotting import figure
 
         st = self.state
