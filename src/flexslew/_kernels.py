@@ -914,10 +914,11 @@ _LAWS = {PID: (_single_pid, _batch_pid), VSOFC: (_single_vsofc, _batch_vsofc),
          STA: (_single_sta, _batch_sta), NUMBA: (_single_numba, _batch_numba)}
 
 
-@njit(cache=True, nogil=True)
 def metrics_kernel(th, T, E, col, dt, target, umin, umax, residual_after, out):
     """The metrics of run ``col`` of (steps+1, B) series into ``out`` (order: METRIC_KEYS):
-    :func:`metrics_batch` on the one column (the one copy of the formulas)."""
+    :func:`metrics_batch` on the one column (the one copy of the formulas). Plain Python, so
+    that a single run and a campaign share one compiled ``metrics_batch`` (one compile at the
+    first run, not two)."""
     metrics_batch(th, T, E, col, col + 1, dt, target, np.full(1, umin), np.full(1, umax),
                   residual_after, out.reshape(1, out.shape[0]))
 
