@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, objmode
+from numba import literally, njit, objmode, typeof, types
 
 # controller codes
 PID = 0
@@ -212,7 +212,7 @@ def _control(ctype, swc, comp, P, cp, xc, s, y_th, y_rt, rs, thm, thdm, Tm, c0, 
     Super-twisting (sliding_modes.py): ``z = S - gamma`` (or ``S``), ``u_c = ff T_m -
     (k1 |z|^(1/2) sign(z) + v + sigma gamma) / b_hat``; aux carries ``sign(z)`` to _update.
     """
-    p0, p1, p2, p3, Hg, Pig, kconst, inv1m, _, beta, _, sigma, ff, inv_bhat, bhat = P
+    p0, p1, p2, p3, _, _, _, _, _, beta, _, sigma, ff, inv_bhat, bhat = P
     if ctype == PID:
         e = rs - y_th
         return p0 * e + c0 - p2 * y_rt, e, math.nan, 0.0
@@ -258,14 +258,29 @@ def _control(ctype, swc, comp, P, cp, xc, s, y_th, y_rt, rs, thm, thdm, Tm, c0, 
         uc = ff * Tm - inv_bhat * (p1 * math.sqrt(abs(z)) * sg + c0
                                    + (sigma * c1 if comp else 0.0))
         return uc, e, Sval, sg
+    e, Sval, absS, kg, z = _vsofc_gain(P, comp, y_th, y_rt, thm, thdm, c0, c1)
+    return _vsofc_torque(P, comp, Tm, kg, _switch(swc, beta, z), c1), e, Sval, absS
+
+
+@njit(inline="always")
+def _vsofc_gain(P, comp, y_th, y_rt, thm, thdm, c0, c1):
+    """The VSOFC up to its switching function (Eqs. 23, 39): ``e``, ``S``, ``|S|``, the gain
+    ``k = (H w + Pi |S| + delta_bar + eta) / (1 - delta_B)`` and the switching argument
+    ``z = S - gamma`` (or ``S``). Apart from :func:`_vsofc_torque` so that the block loop can
+    evaluate ``tanh`` between them, in a loop of its own."""
     e = y_th - thm
-    Sval = (y_rt - thdm) + p0 * e
+    Sval = (y_rt - thdm) + P[0] * e
     absS = abs(Sval)
-    kg = (Hg * c0 + Pig * absS + kconst) * inv1m
+    kg = (P[4] * c0 + P[5] * absS + P[6]) * P[7]
     z = Sval - c1 if comp else Sval
-    sw = _switch(swc, beta, z)
-    uc = ff * Tm - inv_bhat * (kg * sw + (sigma * c1 if comp else 0.0))
-    return uc, e, Sval, absS
+    return e, Sval, absS, kg, z
+
+
+@njit(inline="always")
+def _vsofc_torque(P, comp, Tm, kg, sw, c1):
+    """The VSOFC's command from its switching value ``sw`` (Eq. 41b):
+    ``u_c = ff T_m - (k sw + sigma gamma) / b_hat``."""
+    return P[12] * Tm - P[13] * (kg * sw + (P[11] * c1 if comp else 0.0))
 
 
 @njit(inline="always")
@@ -674,9 +689,12 @@ def closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, xi0,
     are); a single run records everything.
 
     A batch (B > 1) runs each step in phases, each a loop over the batch (the last axis,
-    contiguous): outputs, energy, control law, plant update. A single run (B == 1) runs the same
-    arithmetic fused per step (no loops of length one). Every sample's arithmetic is the same,
-    in the same order, in both forms, so a batch member equals its single run bit for bit.
+    contiguous): outputs, energy, control law, plant update. A metrics-only batch of a built-in
+    PID, VSOFC or super-twisting law without an appendage loop runs in blocks of ``BLOCK``
+    samples instead, the whole step vectorised over a block (:func:`_loop_block`). A single run
+    (B == 1) runs the same arithmetic fused per step (no loops of length one). Every sample's
+    arithmetic is the same, in the same order, in all three forms, so a batch member equals its
+    single run bit for bit.
 
     The one dispatch on the controller code: each law has its own compiled copy of each loop
     form (``_single_pid``, ``_batch_pid``, ...), in which the code is a constant and the other
@@ -688,6 +706,7 @@ def closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, xi0,
         raise ValueError(f"controller code {ctype!r}: not a kernel law {sorted(_LAWS)}")
     B = Phi.shape[2]
     single = B == 1 and bool(record_xi)
+    plain = io is None
     xi, R, r0, hold, state = _prepare(ctype, dt, Q, xi0, cp)
     sizes = (int(steps), float(dt), Phi.shape[0], 2 * Phi.shape[0])
     ref = (rs, thm, thdm, Tm, sinDB)
@@ -712,6 +731,14 @@ def closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, xi0,
         single_loop(sizes, (Phi, Gam, Cth, Crt), xi, ref, cp, hold, act, inp, state, outs,
                     status, io, *extra)
         energy_series(out_xi, R, r0, out_E, status)
+    elif plain and ctype in _BLOCK_LAWS and not record_xi and out_rt.shape[0] != steps + 1:
+        # a metrics-only batch of a built-in law: the block loop (same bits, vectorised)
+        swc = int(cp[8]) if ctype == VSOFC else 0
+        comp = int(cp[10] > 0.5) if ctype in (VSOFC, STA) else 0
+        args = (int(steps), float(dt), (Phi, Gam, Cth, Crt), R, xi, ref, cp, hold, act, inp,
+                state, (out_th, out_T, out_E), status)
+        _block_entry(ctype, (2 * Phi.shape[0], int(r0), swc, comp), args)(
+            2 * Phi.shape[0], int(r0), swc, comp, *args)
     else:
         batch_loop(sizes, r0, (Phi, Gam, Cth, Crt), R, xi, ref, cp, hold, act, inp, state, outs,
                    bool(record_xi), status, io, *extra)
@@ -912,6 +939,238 @@ def no_io(n: int, steps: int, B: int):
 _LAWS = {PID: (_single_pid, _batch_pid), VSOFC: (_single_vsofc, _batch_vsofc),
          LTI: (_single_lti, _batch_lti), PYTHON: (_single_python, _batch_python),
          STA: (_single_sta, _batch_sta), NUMBA: (_single_numba, _batch_numba)}
+
+
+# --- the block loop: a batch in blocks of BLOCK samples, each step vectorised over a block ----
+# The phase loop above runs each operation as a loop over the whole batch; LLVM vectorises
+# those loops only behind run-time alias checks, and their set-up costs more than their work at
+# a campaign's batch sizes. Here every number a sample needs lives in one flat array, a block
+# of BLOCK samples at a time (rows: state, coefficients, its own scalars; lanes: the samples),
+# indexed with unsigned integers (no wrap-around of negative indices) at offsets that are
+# compile-time constants (the state size n, the energy's first row r0 and the law are literal
+# arguments: one compiled copy per combination used). LLVM then proves that no two rows
+# overlap and runs the whole step of a block as vector code. ``tanh`` (the C library's, for the
+# same bits as the single run) runs in a loop of its own between the law's two halves.
+# Each sample's operations are those of the single run, in the same order: a row of a block
+# run equals its single run bit for bit (tests/test_engine_block.py).
+BLOCK = 8
+
+
+@njit(inline="always")
+def _bx(o, row, s):
+    """The index of ``(row, lane s)`` in the block at offset ``o`` of the packed array."""
+    return o + np.uint64(row) * np.uint64(BLOCK) + s
+
+
+@njit(inline="always")
+def _block_rows(n, r0):
+    """Row offsets of a block: state xi (n, from row 0), Phi (2n: the nb 2x2 blocks row-major),
+    Gam, Cth, Crt (n each), R's rows r0..n-1 from the diagonal on, then one row per sample
+    scalar (the law's states, the torque held, limits, D_B, status, this step's inputs and the
+    law's intermediate values); the last is the number of rows."""
+    PHI = n
+    GAM = PHI + 2 * n
+    CTH = GAM + n
+    CRT = CTH + n
+    RR = CRT + n
+    C0 = RR + (n - r0) * (n - r0 + 1) // 2
+    return (PHI, GAM, CTH, CRT, RR, C0, C0 + 1, C0 + 2, C0 + 3, C0 + 4, C0 + 5, C0 + 6,
+            C0 + 7, C0 + 8, C0 + 9, C0 + 10, C0 + 11, C0 + 12, C0 + 13, C0 + 14, C0 + 15,
+            C0 + 16, C0 + 17, C0 + 18)
+
+
+@njit(cache=True, nogil=True)
+def _block_pid(n, r0, swc, comp, steps, dt, plant, R, xi, ref, cp, hold, act, inp, state,
+               outs, status):
+    """The batch time loop in blocks of the PID (metrics-only recording: theta, T and E into
+    ``outs``); ``n, r0, swc, comp`` are compiled in as constants, as in the two below."""
+    literally(n)
+    literally(r0)
+    _loop_block(PID, n, r0, SW_SIGN, False, steps, dt, plant, R, xi, ref, cp, hold, act, inp,
+                state, outs, status)
+
+
+@njit(cache=True, nogil=True)
+def _block_vsofc(n, r0, swc, comp, steps, dt, plant, R, xi, ref, cp, hold, act, inp, state,
+                 outs, status):
+    literally(n)
+    literally(r0)
+    literally(swc)
+    literally(comp)
+    _loop_block(VSOFC, n, r0, swc, comp == 1, steps, dt, plant, R, xi, ref, cp, hold, act,
+                inp, state, outs, status)
+
+
+@njit(cache=True, nogil=True)
+def _block_sta(n, r0, swc, comp, steps, dt, plant, R, xi, ref, cp, hold, act, inp, state,
+               outs, status):
+    literally(n)
+    literally(r0)
+    literally(comp)
+    _loop_block(STA, n, r0, SW_SIGN, comp == 1, steps, dt, plant, R, xi, ref, cp, hold, act,
+                inp, state, outs, status)
+
+
+@njit(inline="always")
+def _loop_block(ctype, n, r0, swc, comp, steps, dt, plant, R, xi, ref, cp, hold, act, inp,
+                state, outs, status):
+    Phi, Gam, Cth, Crt = plant
+    rs, thm, thdm, Tm, sinDB = ref
+    ew, cw, es, cs = hold
+    umin, umax, lag_keep, rate_step = act
+    db0, dbamp, dist, noise_th, noise_rt, has_noise = inp
+    c0_init, c1_init, xc, xn = state
+    out_th, out_T, out_E = outs
+    (PHI, GAM, CTH, CRT, RR, C0, C1, TP, UMIN, UMAX, DB0, DBA, ST, DI, NTH, NRT, TH, EN, EE,
+     ABSS, UC, KG, Z, ROWS) = _block_rows(n, r0)
+    P = _params(cp)
+    beta = P[9]
+    split = ctype == VSOFC and swc == SW_TANH
+    B = Phi.shape[2]
+    nblk = (B + BLOCK - 1) // BLOCK
+    # pack: lanes past B (the last block's padding) stay zero and are never written out
+    W = np.zeros(nblk * ROWS * BLOCK)
+    for g in range(B):
+        o = np.uint64((g // BLOCK) * ROWS * BLOCK)
+        s = np.uint64(g % BLOCK)
+        for i in range(n):
+            W[_bx(o, i, s)] = xi[i, g]
+            W[_bx(o, GAM + i, s)] = Gam[i, g]
+            W[_bx(o, CTH + i, s)] = Cth[i, g]
+            W[_bx(o, CRT + i, s)] = Crt[i, g]
+        for b in range(n // 2):
+            for j in range(4):
+                W[_bx(o, PHI + 4 * b + j, s)] = Phi[b, j, g]
+        q = RR
+        for r in range(r0, n):
+            for j in range(r, n):
+                W[_bx(o, q, s)] = R[r, j, g]
+                q += 1
+        W[_bx(o, C0, s)] = c0_init
+        W[_bx(o, C1, s)] = c1_init
+        W[_bx(o, UMIN, s)] = umin[g]
+        W[_bx(o, UMAX, s)] = umax[g]
+        W[_bx(o, DB0, s)] = db0[g]
+        W[_bx(o, DBA, s)] = dbamp[g]
+        W[_bx(o, ST, s)] = status[g]
+    for k in range(steps + 1):
+        rsk = rs[k]
+        thmk = thm[k]
+        thdmk = thdm[k]
+        Tmk = Tm[k]
+        sk = sinDB[k]
+        kf = float(k)
+        more = k < steps
+        for bl in range(nblk):
+            o = np.uint64(bl * ROWS * BLOCK)
+            # this step's inputs of the block's samples, into their rows
+            for s_ in range(BLOCK):
+                g = bl * BLOCK + s_
+                if g < B:
+                    s = np.uint64(s_)
+                    W[_bx(o, DI, s)] = dist[k, g]
+                    if has_noise:
+                        W[_bx(o, NTH, s)] = noise_th[k, g]
+                        W[_bx(o, NRT, s)] = noise_rt[k, g]
+            # outputs, energy, status and the law (up to tanh): vector code over the block
+            for s_ in range(BLOCK):
+                s = np.uint64(s_)
+                th = 0.0
+                rt = 0.0
+                for i in range(n):
+                    th += W[_bx(o, CTH + i, s)] * W[_bx(o, i, s)]
+                    rt += W[_bx(o, CRT + i, s)] * W[_bx(o, i, s)]
+                E = 0.0
+                q = RR
+                for r in range(r0, n):
+                    y = 0.0
+                    for j in range(r, n):
+                        y += W[_bx(o, q, s)] * W[_bx(o, j, s)]
+                        q += 1
+                    E += y * y
+                st = W[_bx(o, ST, s)]
+                bad = not (math.isfinite(th) and math.isfinite(rt) and math.isfinite(E))
+                W[_bx(o, ST, s)] = kf if (st < 0.0 and bad) else st
+                mth = th
+                mrt = rt
+                if has_noise:
+                    mth += W[_bx(o, NTH, s)]
+                    mrt += W[_bx(o, NRT, s)]
+                c0 = W[_bx(o, C0, s)]
+                c1 = W[_bx(o, C1, s)]
+                if split:
+                    e, _, absS, kg, z = _vsofc_gain(P, comp, mth, mrt, thmk, thdmk, c0, c1)
+                    W[_bx(o, KG, s)] = kg
+                    W[_bx(o, Z, s)] = z
+                else:
+                    uc, e, _, absS = _control(ctype, swc, comp, P, cp, xc, 0, mth, mrt, rsk,
+                                              thmk, thdmk, Tmk, c0, c1, 0)
+                    W[_bx(o, UC, s)] = uc
+                W[_bx(o, EE, s)] = e
+                W[_bx(o, ABSS, s)] = absS
+                W[_bx(o, TH, s)] = th
+                W[_bx(o, EN, s)] = E
+            if split:
+                for s_ in range(BLOCK):
+                    s = np.uint64(s_)
+                    W[_bx(o, Z, s)] = math.tanh(beta * W[_bx(o, Z, s)])
+            # the law's torque, the actuator, the controller states and the plant step
+            for s_ in range(BLOCK):
+                s = np.uint64(s_)
+                c0 = W[_bx(o, C0, s)]
+                c1 = W[_bx(o, C1, s)]
+                if split:
+                    uc = _vsofc_torque(P, comp, Tmk, W[_bx(o, KG, s)], W[_bx(o, Z, s)], c1)
+                else:
+                    uc = W[_bx(o, UC, s)]
+                T = _actuate(uc, W[_bx(o, UMIN, s)], W[_bx(o, UMAX, s)], W[_bx(o, TP, s)],
+                             rate_step, lag_keep)
+                W[_bx(o, TP, s)] = T
+                if more:
+                    c0, c1 = _update(ctype, P, cp, xc, xn, 0, dt, ew, cw, es, cs, T, uc,
+                                     W[_bx(o, EE, s)], W[_bx(o, ABSS, s)], c0, c1, 0)
+                    W[_bx(o, C0, s)] = c0
+                    W[_bx(o, C1, s)] = c1
+                    u = _plant_input(W[_bx(o, DB0, s)], W[_bx(o, DBA, s)], sk, T,
+                                     W[_bx(o, DI, s)])
+                    for b in range(n // 2):
+                        x0 = W[_bx(o, 2 * b, s)]
+                        x1 = W[_bx(o, 2 * b + 1, s)]
+                        W[_bx(o, 2 * b, s)] = (W[_bx(o, PHI + 4 * b, s)] * x0
+                                               + W[_bx(o, PHI + 4 * b + 1, s)] * x1
+                                               + W[_bx(o, GAM + 2 * b, s)] * u)
+                        W[_bx(o, 2 * b + 1, s)] = (W[_bx(o, PHI + 4 * b + 2, s)] * x0
+                                                   + W[_bx(o, PHI + 4 * b + 3, s)] * x1
+                                                   + W[_bx(o, GAM + 2 * b + 1, s)] * u)
+            for s_ in range(BLOCK):
+                g = bl * BLOCK + s_
+                if g < B:
+                    s = np.uint64(s_)
+                    out_th[k, g] = W[_bx(o, TH, s)]
+                    out_T[k, g] = W[_bx(o, TP, s)]
+                    out_E[k, g] = W[_bx(o, EN, s)]
+    for g in range(B):
+        o = np.uint64((g // BLOCK) * ROWS * BLOCK)
+        status[g] = int(W[_bx(o, ST, np.uint64(g % BLOCK))])
+
+
+#: controller code -> its block loop (the other laws, and recorded or appendage batches, take
+#: _loop_batch)
+_BLOCK_LAWS = {PID: _block_pid, VSOFC: _block_vsofc, STA: _block_sta}
+_BLOCK_ENTRIES: dict = {}
+
+
+def _block_entry(ctype, consts, args):
+    """The compiled block loop of law ``ctype`` for the constants ``consts`` (n, r0, swc, comp)
+    and the types of ``args``: compiled (or read from the disk cache) on first use, then taken
+    from a table. (Calling the dispatcher itself with ``literally`` arguments would re-run
+    Numba's front end on every call to find them literal, ~25 ms or more.)"""
+    sig = tuple(types.literal(v) for v in consts) + tuple(typeof(a) for a in args)
+    key = (ctype, sig)
+    entry = _BLOCK_ENTRIES.get(key)
+    if entry is None:
+        entry = _BLOCK_ENTRIES[key] = _BLOCK_LAWS[ctype].compile(sig)
+    return entry
 
 
 def metrics_kernel(th, T, E, col, dt, target, umin, umax, residual_after, out):
