@@ -1,14 +1,15 @@
 """Per-phase timeline of one ``flexslew campaign ...`` command, in wall and CPU time.
 
 Runs the command in this process with a few library functions wrapped (nothing else changes):
-``load_cases``, ``Campaign.validate``, the executor's start, ``run_chunk`` (each chunk, in its
-worker thread), ``Store.write_chunk``, ``Store.finalize`` and ``write_report``. Works on any
+``load_cases``, ``Campaign.validate``, the executor's start (``_executor``, or
+``_EarlyChunks.start`` where the first chunks start before ``validate``), ``run_chunk`` (each
+chunk, in its worker thread), ``Store.write_chunk``, ``Store.finalize`` and ``write_report``. Works on any
 flexslew tree on ``PYTHONPATH`` with these functions (the base of issue 13 and later), so the
 same measurement can be made before and after a change.
 
 Prints, on stderr, one line per phase (wall start -> end since the process started, and the CPU
 time of the thread that ran it), then one ``PHASECPU {...}`` JSON line: CPU seconds of the
-whole process (all threads) up to the executor's start, in the run phase (executor start to
+whole process (all threads) up to the executor's (or the early chunks') start, in the run phase (executor start to
 ``finalize``), and after it; the total; and ``estimate_2core`` = before + run / 2 + after, a
 model of the command alone on 2 cores (the run phase uses both, the rest one), not a
 measurement. ``gc_collections`` / ``gc_cpu`` count the cyclic garbage collector's collections
@@ -76,6 +77,20 @@ def _wrap(owner, name):
     setattr(owner, name, wrapper)
 
 
+def _wrap_classmethod(cls, name):
+    fn = getattr(cls, name)
+
+    def wrapper(*args, **kw):
+        t, c = time.perf_counter(), time.thread_time()
+        FIRST_CPU.setdefault(name, time.process_time())
+        try:
+            return fn(*args, **kw)
+        finally:
+            EVENTS.append((name, t - T0, time.perf_counter() - T0,
+                           threading.current_thread().name, time.thread_time() - c))
+    setattr(cls, name, staticmethod(wrapper))
+
+
 def main(argv):
     import flexslew.campaign as campaign
     import flexslew.campaign.definition as definition
@@ -89,6 +104,8 @@ def main(argv):
                         (store.Store, "write_chunk"), (store.Store, "finalize"),
                         (report, "write_report")]:
         _wrap(owner, name)
+    if hasattr(runner, "_EarlyChunks"):      # the first chunks start before validate
+        _wrap_classmethod(runner._EarlyChunks, "start")
     sys.argv = ["flexslew", *argv]
     try:
         cli_main()
@@ -107,7 +124,8 @@ def main(argv):
     for name, (n, wall, cpu, first, last) in many.items():
         print(f"{name:14s} x{n}: {first:.3f} -> {last:.3f} s, sum {wall:.3f} s wall, "
               f"{cpu:.3f} s CPU", file=sys.stderr)
-    before = FIRST_CPU["_executor"]
+    # the run starts with the executor, or with the early chunks (issue 13) when they ran
+    before = min(FIRST_CPU[k] for k in ("_executor", "start") if k in FIRST_CPU)
     run = FIRST_CPU["finalize"] - before
     after = end - FIRST_CPU["finalize"]
     report_cpu = sum(e[4] for e in EVENTS if e[0] == "write_report")

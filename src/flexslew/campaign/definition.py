@@ -276,6 +276,32 @@ class Campaign:
         Works in blocks of ``block`` samples (memory stays bounded) and calls ``progress(n)``
         after each block. Returns the draws ``(values, seeds)`` when ``keep``, else None.
         """
+        runs = self._checked_runs()
+        vals, sds = [], []
+        for start in range(0, self.samples, block):
+            idx = np.arange(start, min(start + block, self.samples))
+            values, seeds = self.checked_draws(idx, runs)
+            if keep:
+                vals.append(values)
+                sds.append(seeds)
+            if progress is not None:
+                progress(idx.size)
+        if keep:
+            return np.concatenate(vals), np.concatenate(sds)
+        return None
+
+    def checked_draws(self, indices, runs=None):
+        """``draws(indices)``, refused (CampaignError) as ``validate`` refuses them if any
+        sample is invalid for any case: what ``run_campaign`` may start before ``validate``
+        has seen every sample."""
+        values, seeds = self.draws(indices)
+        for name, run in (self._checked_runs() if runs is None else runs):
+            check_draws(self.dispersion, values, indices, run, name=name)
+        return values, seeds
+
+    def _checked_runs(self) -> list:
+        """The cases whose draws are checked: one per distinct plant, dt and dispersed
+        objects (the checks depend on those only)."""
         runs = []
         seen = set()
         for name, run in self.cases:
@@ -289,20 +315,7 @@ class Campaign:
             except TypeError:            # an unhashable field: check every case
                 pass
             runs.append((name, run))
-        vals, sds = [], []
-        for start in range(0, self.samples, block):
-            idx = np.arange(start, min(start + block, self.samples))
-            values, seeds = self.draws(idx)
-            for name, run in runs:
-                check_draws(self.dispersion, values, idx, run, name=name)
-            if keep:
-                vals.append(values)
-                sds.append(seeds)
-            if progress is not None:
-                progress(idx.size)
-        if keep:
-            return np.concatenate(vals), np.concatenate(sds)
-        return None
+        return runs
 
     def manifest(self) -> dict:
         """What defines the campaign's results (``DIR/campaign.json``; ``--resume`` compares):

@@ -571,6 +571,56 @@ def _preload_report() -> None:
         pass
 
 
+class _EarlyChunks:
+    """The first chunks of a fresh in-process campaign, started before ``validate``.
+
+    Between the scenario's loading and the first chunk the command works on one core
+    (``validate`` draws and checks every sample, the manifest is built and checked, the
+    directory made and locked, pyarrow imported): about 0.5 s in which the other core was
+    idle. One chunk per worker thread starts at once instead, on draws checked as
+    ``validate`` checks them (``Campaign.checked_draws``: no sample the full check would
+    refuse is ever run). Their results are plain data held in their futures; nothing is
+    written until the directory is locked, and the rows are those of the same chunks run
+    later (``run_chunk`` is a pure function of its arguments). If the campaign is refused
+    before the directory is locked, the chunks are dropped (``discard``).
+    """
+
+    def __init__(self, ex, blas, futures):
+        self.ex, self.blas, self.futures = ex, blas, futures
+        self.chunks = {f.chunk for f in futures}
+        self.taken = False              # set when the run collects them
+
+    @classmethod
+    def start(cls, campaign, workers):
+        """Start them, or return None (an invalid first sample: ``validate`` reports it)."""
+        n = min(campaign.n_chunks, workers or os.cpu_count() or 1)
+        try:
+            draws = [(k, *campaign.checked_draws(_indices(campaign, k))) for k in range(n)]
+        except CampaignError:
+            return None
+        names = campaign.dispersion.names
+        reqs = [str(r) for r in campaign.requirements]
+        blas = single_threaded_blas().__enter__()
+        try:
+            ex = _Threads(workers)
+        except BaseException:
+            blas.__exit__(None, None, None)
+            raise
+        futures = [ex.submit(k, run_chunk, campaign.cases, names, values, seeds,
+                             _indices(campaign, k), reqs) for k, values, seeds in draws]
+        return cls(ex, blas, futures)
+
+    def discard(self):
+        self.ex.cancel(self.futures)
+        self.ex.close()
+        self.blas.__exit__(None, None, None)
+
+
+def _indices(campaign, k):
+    r = campaign.chunk_range(k)
+    return np.arange(r.start, r.stop, dtype=np.int64)
+
+
 @dataclass
 class CampaignRun:
     """What ``run_campaign`` did: where, how, the timings (s), and notes (chunks re-run)."""
@@ -657,9 +707,12 @@ def run_campaign(campaign, out, *, scheduler=None, workers=None, resume=False,
     if isinstance(scheduler, str) and scheduler not in ("", "threads", "embedded", "local"):
         probe_scheduler(scheduler)        # a dead or foreign address fails before any file
     bar = _Progress(progress, "")
+    early = None
     try:
+        if not resume and scheduler in (None, "", "threads", "embedded"):
+            early = _EarlyChunks.start(campaign, workers)
         bar.stage("checking draws", campaign.samples)
-        campaign.validate(progress=bar.advance, keep=False)   # before any work or directory
+        campaign.validate(progress=bar.advance, keep=False)   # before any file or directory
         t_draw = time.perf_counter() - t0
         c_draw = time.process_time() - c0
         # the manifest must rebuild this campaign exactly (replay and resume rely on it):
@@ -670,13 +723,15 @@ def run_campaign(campaign, out, *, scheduler=None, workers=None, resume=False,
         with store.dir.lock("flexslew campaign" + (" --resume" if resume else "")), \
                 _start_up_objects_frozen() as frozen:
             return _run_locked(campaign, store, scheduler, workers, resume, bar, on_chunk,
-                               report, log, (t0, c0), (t_draw, c_draw), frozen)
+                               report, log, (t0, c0), (t_draw, c_draw), frozen, early)
     finally:
+        if early is not None and not early.taken:   # refused before the run: drop them
+            early.discard()
         bar.close()
 
 
 def _run_locked(campaign, store, scheduler, workers, resume, bar, on_chunk, report, log, start,
-                draw, frozen=None):
+                draw, frozen=None, early=None):
     (t0, c0), (t_draw, c_draw) = start, draw
     manifest = store.prepare(campaign, resume=resume)
     cid = manifest["campaign_id"]
@@ -694,11 +749,16 @@ def _run_locked(campaign, store, scheduler, workers, resume, bar, on_chunk, repo
     c_start = 0.0
     if todo:
         import pyarrow as pa
-        blas = single_threaded_blas().__enter__()
+        blas = early.blas if early is not None else single_threaded_blas().__enter__()
         ex = None
         pending = set()
         try:
-            ex = _executor(scheduler, workers)
+            if early is not None:         # the first chunks already run (_EarlyChunks)
+                early.taken = True
+                ex, pending = early.ex, set(early.futures)
+                todo = [k for k in todo if k not in early.chunks]
+            else:
+                ex = _executor(scheduler, workers)
             t_start = time.perf_counter() - t1
             c_start = time.process_time() - c1
             label = ex.label
@@ -707,13 +767,11 @@ def _run_locked(campaign, store, scheduler, workers, resume, bar, on_chunk, repo
             # a bounded window of chunks in flight: draws are made as chunks are submitted,
             # so memory stays bounded and the first rows arrive at once, whatever the size
             queue = list(reversed(todo))
-            pending = set()
             window = ex.window
             while queue or pending:
                 while queue and len(pending) < window:
                     k = queue.pop()
-                    r = campaign.chunk_range(k)
-                    idx = np.arange(r.start, r.stop, dtype=np.int64)
+                    idx = _indices(campaign, k)
                     values, seeds = campaign.draws(idx)     # pure function of the indices
                     f = ex.submit(k, run_chunk, campaign.cases, names, values, seeds, idx,
                                   reqs)
