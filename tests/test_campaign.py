@@ -317,3 +317,55 @@ def test_lti_controller_campaign_compared_with_vsofc_and_replayed(tmp_path):
         r2 = _cli(["campaign", "replay", str(out), str(i), "--case", "pd-notch-is", "--json"])
         assert r2.exit_code == 0, r2.output
         assert json.loads(r2.stdout)["identical_to_row"] is True
+
+
+# --- the first chunks start before validate (issue 13) ---------------------------------------
+
+def test_early_chunks_run_before_validate_and_give_the_same_rows(tmp_path, monkeypatch,
+                                                                  reference_run):
+    # truth: run_chunk is a pure function of its arguments, so chunks started before the full
+    # check of the draws give the rows of the reference campaign bit for bit; the order of
+    # the submissions shows that one chunk per worker thread did start first
+    import flexslew.campaign.definition as definition
+    import flexslew.campaign.runner as runner
+    calls = []
+    real_submit, real_validate = runner._Threads.submit, definition.Campaign.validate
+
+    def submit(self, k, fn, *a):
+        calls.append(("chunk", k))
+        return real_submit(self, k, fn, *a)
+
+    def validate(self, **kw):
+        calls.append(("validate", None))
+        return real_validate(self, **kw)
+
+    monkeypatch.setattr(runner._Threads, "submit", submit)
+    monkeypatch.setattr(definition.Campaign, "validate", validate)
+    run_campaign(campaign(), tmp_path / "e", workers=2)
+    assert calls == [("chunk", 0), ("chunk", 1), ("validate", None), ("chunk", 2)]
+    ref_out, _ = reference_run
+    assert as_bits(pq.read_table(tmp_path / "e" / "results.parquet")) == \
+        as_bits(pq.read_table(ref_out / "results.parquet"))
+
+
+def test_no_early_chunk_on_an_invalid_first_draw(tmp_path, monkeypatch):
+    # truth: a first chunk with a draw validate refuses (coupling 1.5-2.5x: the mass matrix is
+    # not positive definite) is never run: validate reports it as before, nothing is written
+    import flexslew.campaign.runner as runner
+    ran = []
+    monkeypatch.setattr(runner, "run_chunk", lambda *a: ran.append(a))
+    bad = {"coupling_scale": {"dist": "uniform", "low": 1.5, "high": 2.5}}
+    with pytest.raises(CampaignError, match="sample .*not positive definite"):
+        run_campaign(campaign(disp=bad), tmp_path / "bad", workers=2)
+    assert ran == [] and not (tmp_path / "bad").exists()
+
+
+def test_early_chunks_dropped_when_the_directory_is_refused(tmp_path, monkeypatch):
+    # truth: the early chunks run before the directory is made; a directory that holds
+    # another campaign is still refused, and none of the early rows reaches it
+    out = tmp_path / "other"
+    run_campaign(campaign(n=3, chunk=3, seed=9), out, workers=1, report=False)
+    before = sorted(p.name for p in (out / "results").iterdir())
+    with pytest.raises(CampaignError, match="--resume"):
+        run_campaign(campaign(), out, workers=2)
+    assert sorted(p.name for p in (out / "results").iterdir()) == before
