@@ -118,3 +118,31 @@ print("freeze-registrations", sum(fn is gc.freeze for fn in calls))
     for k in (1, 2):
         assert (tmp_path / f"c{k}" / "summary.html").stat().st_size > 0
         assert read_results(tmp_path / f"c{k}").num_rows == 2
+
+
+def test_every_command_freezes_at_exit(tmp_path):
+    # in a fresh process: the console entry point (flexslew.cli.main) registers gc.freeze
+    # with atexit once for any command (here --version twice); an exit handler registered
+    # before it runs after it, and sees the frozen objects (the teardown then skips them)
+    code = """
+import atexit, gc, sys
+atexit.register(lambda: print("frozen-at-exit", gc.get_freeze_count() > 0))
+calls = []
+real = atexit.register
+def recording(fn, *a, **k):
+    calls.append(fn)
+    return real(fn, *a, **k)
+atexit.register = recording
+from flexslew.cli import main
+for _ in range(2):
+    sys.argv = ["flexslew", "--version"]
+    try:
+        main()
+    except SystemExit:
+        pass
+print("freeze-registrations", sum(fn is gc.freeze for fn in calls))
+"""
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=120, env={**os.environ})
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert p.stdout.split()[-4:] == ["freeze-registrations", "1", "frozen-at-exit", "True"]

@@ -109,8 +109,18 @@ for _name in _COMMAND_MODULES:
 
 def main():  # console-script entry point
     """``flexslew``: errors are handled by the root command (:class:`_Root`); this guard only
-    covers what happens before it runs (importing a command module)."""
+    covers what happens before it runs (importing a command module).
+
+    Every command's process ends without the garbage collector walking what it imported
+    (NumPy, SciPy, Numba, ...): ``gc.freeze`` is registered with ``atexit`` first, as the
+    campaign command already did for itself (``cli/campaign.py``, ``_no_collection_at_exit``,
+    which this same hook satisfies); reference counting still frees what it frees, every
+    file is closed by then, and the operating system takes back the rest.
+    """
     from flexslew.errors import FlexslewError
+
+    from .campaign import _no_collection_at_exit
+    _no_collection_at_exit()
     try:
         app()
     except FlexslewError as exc:
