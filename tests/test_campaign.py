@@ -369,3 +369,88 @@ def test_early_chunks_dropped_when_the_directory_is_refused(tmp_path, monkeypatc
     with pytest.raises(CampaignError, match="--resume"):
         run_campaign(campaign(), out, workers=2)
     assert sorted(p.name for p in (out / "results").iterdir()) == before
+
+
+# --- the report's first figure drawn in a forked process (issue 13) ---------------------------
+
+def _report_files(out):
+    names = ("figures/histograms.png", "figures/robustness.png", "figures/passfail.png",
+             "summary.html", "summary.json")
+    return {n: (out / n).read_bytes() for n in names}
+
+
+def _write_report_again(out):
+    from flexslew.campaign.manifest import campaign_from_manifest
+    from flexslew.campaign.report import write_report
+    from flexslew.campaign.store import Store
+    camp = campaign_from_manifest(json.loads((out / "campaign.json").read_text()), "test")
+    write_report(Store(out, create=False), camp, pq.read_table(out / "results.parquet"))
+    return _report_files(out)
+
+
+@pytest.fixture
+def report_copy(reference_run, tmp_path):
+    import shutil
+    out = tmp_path / "r"
+    shutil.copytree(reference_run[0], out)
+    return out
+
+
+def test_forked_figure_gives_the_same_files(report_copy, monkeypatch):
+    # truth: the serial path (every figure drawn in this process, as before) is the
+    # reference; drawn with the first figure in a forked child, every figure and the page
+    # are the same bytes, and a child was indeed forked
+    import os
+
+    import flexslew.campaign.report as report
+    if not hasattr(os, "fork") or report._usable_cores() < 2:
+        pytest.skip("the forked path needs os.fork and 2 usable cores")
+    monkeypatch.setattr(report, "FORK_FIRST_FIGURE", False)
+    serial = _write_report_again(report_copy)
+    forks = []
+    real_fork = os.fork
+
+    def fork():
+        pid = real_fork()
+        if pid:
+            forks.append(pid)
+        return pid
+
+    monkeypatch.setattr(report, "FORK_FIRST_FIGURE", True)
+    monkeypatch.setattr(os, "fork", fork)
+    assert _write_report_again(report_copy) == serial
+    assert len(forks) == 1
+    with pytest.raises(ChildProcessError):           # reaped: no zombie left
+        os.waitpid(forks[0], os.WNOHANG)
+
+
+@pytest.mark.parametrize("failure", ["raises", "exits", "hangs"])
+def test_forked_figure_falls_back_to_this_process(report_copy, monkeypatch, failure):
+    # truth: whatever the child does wrong (an exception, a bare exit, no answer within the
+    # timeout), the figure is drawn here and the files are those of the serial path
+    import os
+    import time
+
+    import flexslew.campaign.report as report
+    if not hasattr(os, "fork") or report._usable_cores() < 2:
+        pytest.skip("the forked path needs os.fork and 2 usable cores")
+    monkeypatch.setattr(report, "FORK_FIRST_FIGURE", False)
+    serial = _write_report_again(report_copy)
+    parent = os.getpid()
+    real = report.fig_histograms
+
+    def flaky(table, campaign):
+        if os.getpid() != parent:
+            if failure == "raises":
+                raise RuntimeError("child only")
+            if failure == "exits":
+                os._exit(0)
+            time.sleep(60)
+        return real(table, campaign)
+
+    monkeypatch.setattr(report, "fig_histograms", flaky)
+    monkeypatch.setattr(report, "FORK_FIRST_FIGURE", True)
+    monkeypatch.setattr(report, "FORK_TIMEOUT_S", 2.0)
+    t = time.monotonic()
+    assert _write_report_again(report_copy) == serial
+    assert time.monotonic() - t < 30

@@ -7,6 +7,7 @@ import html
 import io
 import json
 import math
+import os
 
 import numpy as np
 
@@ -304,6 +305,140 @@ def _fmt(v):
     return str(v)
 
 
+def _png(build, table, campaign):
+    """The PNG bytes of ``build(table, campaign)``'s figure, or None when it draws none (one
+    render for the file and the page: the layouts are fixed, no tight-bbox pass)."""
+    fig = build(table, campaign)
+    if fig is None:
+        return None
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI)
+    _plt().close(fig)
+    return buf.getvalue()
+
+
+#: Draw the first figure (the histograms, about half of the report's drawing) in a forked
+#: process while this one draws the others (POSIX with 2 or more usable cores; else in turn).
+FORK_FIRST_FIGURE = True
+#: How long to wait for the forked figure, s, before drawing it here instead.
+FORK_TIMEOUT_S = 120.0
+
+
+def _usable_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):         # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def _figure_pngs(builders, table, campaign) -> list:
+    """PNG bytes (or None) of each figure builder, in order, the same bytes however drawn.
+
+    Matplotlib draws in Python holding the GIL, so threads cannot share the work; after the
+    run one core is idle. With ``FORK_FIRST_FIGURE`` (and ``os.fork``, two usable cores) the
+    first figure is drawn by a forked child (it inherits the loaded plotting stack and the
+    table; it writes nothing but the PNG bytes to a pipe and leaves with ``os._exit``, so no
+    exit handler, buffer or file of this process is touched twice) while this process draws
+    the rest. If the child fails, answers short or not within ``FORK_TIMEOUT_S``, the figure
+    is drawn here: the report always has every figure.
+    """
+    table = _rows(table)
+    for k in table.column_names:              # the columns the figures read, decoded once
+        table.column(k)
+    _plt()
+    child = None
+    if (FORK_FIRST_FIGURE and len(builders) > 1 and hasattr(os, "fork")
+            and _usable_cores() >= 2):
+        child = _Forked(builders[0], table, campaign)
+    try:
+        rest = [_png(b, table, campaign) for b in builders[1:]]
+        first = child.result() if child is not None else _MISSING
+    finally:
+        if child is not None:
+            child.close()
+    if first is _MISSING:
+        first = _png(builders[0], table, campaign)
+    return [first, *rest]
+
+
+_MISSING = object()
+
+
+class _Forked:
+    """One figure's PNG drawn in a forked child; ``result()`` is its bytes, None (no
+    figure) or ``_MISSING`` (the child failed: draw it in this process)."""
+
+    def __init__(self, build, table, campaign):
+        self.pid = None
+        r, w = os.pipe()
+        try:
+            pid = os.fork()
+        except OSError:
+            os.close(r)
+            os.close(w)
+            self.fd = None
+            return
+        if pid == 0:                                  # the child: draw, send, leave
+            code = 1
+            try:
+                os.close(r)
+                png = _png(build, table, campaign)
+                data = b"N" if png is None else b"P" + png
+                out = len(data).to_bytes(8, "little") + data
+                while out:
+                    out = out[os.write(w, out):]
+                code = 0
+            except BaseException:                     # noqa: BLE001 - the parent redraws
+                pass
+            finally:
+                os._exit(code)
+        os.close(w)
+        self.pid, self.fd = pid, r
+
+    def result(self):
+        import select
+        import time
+        if self.fd is None:
+            return _MISSING
+        deadline = time.monotonic() + FORK_TIMEOUT_S
+        got = b""
+        need = None
+        while need is None or len(got) < need:
+            left = deadline - time.monotonic()
+            if left <= 0 or not select.select([self.fd], [], [], left)[0]:
+                return _MISSING
+            b = os.read(self.fd, 1 << 20)
+            if not b:
+                return _MISSING
+            got += b
+            if need is None and len(got) >= 8:
+                need = 8 + int.from_bytes(got[:8], "little")
+        if self._status() != 0:
+            return _MISSING
+        body = got[8:]
+        if body[:1] == b"N" and len(body) == 1:
+            return None
+        return body[1:] if body[:1] == b"P" else _MISSING
+
+    def _status(self):
+        _, status = os.waitpid(self.pid, 0)
+        self.pid = None
+        return os.waitstatus_to_exitcode(status)
+
+    def close(self):
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+        if self.pid is not None:                      # not collected: stop and reap it
+            import signal
+            try:
+                os.kill(self.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            os.waitpid(self.pid, 0)
+            self.pid = None
+
+
 def write_report(store, campaign, table) -> dict:
     """summary.json, figures/*.png and summary.html in the campaign directory."""
     from .. import _html
@@ -312,11 +447,11 @@ def write_report(store, campaign, table) -> dict:
     summary = summarise(table, campaign)
     store.write_json("summary.json", summary)
     figdir = store.figures()
-    plt = _plt()
-    figs = [("histograms", "Metric histograms", fig_histograms(table, campaign)),
+    figs = [("histograms", "Metric histograms", fig_histograms),
             ("robustness", "Residual energy against the frequency error of mode 1",
-             fig_robustness(table, campaign)),
-            ("passfail", "Pass/fail map", fig_passfail(table, campaign))]
+             fig_robustness),
+            ("passfail", "Pass/fail map", fig_passfail)]
+    pngs = _figure_pngs([f for _, _, f in figs], table, campaign)
     parts = []
     rows = []
     for case, s in summary["per_case"].items():
@@ -356,18 +491,14 @@ def write_report(store, campaign, table) -> dict:
                          "exceedance): " + html.escape(", ".join(
                              f"{k} {_fmt(v)}" for k, v in s["influence"].items())) + "</p>")
     parts.append("<h2>Figures</h2>")
-    for stem, title, fig in figs:
-        if fig is None:
+    for (stem, title, _), png in zip(figs, pngs):
+        if png is None:
             parts.append(f"<p>{html.escape(title)}: not drawn (nothing dispersed for it).</p>")
             continue
-        # one render for the file and the page (the layouts are fixed, no tight-bbox pass)
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=DPI)
-        figdir.write_bytes(f"{stem}.png", buf.getvalue())
-        uri = "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
+        figdir.write_bytes(f"{stem}.png", png)
+        uri = "data:image/png;base64," + base64.b64encode(png).decode("ascii")
         parts.append(f"<h3>{html.escape(title)}</h3><img src=\"{uri}\" "
                      f"alt=\"{html.escape(title)}\">")
-        plt.close(fig)
     parts.append("<h2>Manifest</h2><pre>" + html.escape(
         json.dumps(store.load_manifest(), indent=2)) + "</pre>")
     page = _html.page(f"Campaign: {' vs '.join(campaign.case_names)}", "".join(parts))
