@@ -9,11 +9,14 @@ same measurement can be made before and after a change.
 
 Prints, on stderr, one line per phase (wall start -> end since the process started, and the CPU
 time of the thread that ran it), then one ``PHASECPU {...}`` JSON line: CPU seconds of the
-whole process (all threads) up to the executor's (or the early chunks') start, in the run phase (executor start to
-``finalize``), and after it; the total; and ``estimate_2core`` = before + run / 2 + after, a
-model of the command alone on 2 cores (the run phase uses both, the rest one), not a
-measurement. ``gc_collections`` / ``gc_cpu`` count the cyclic garbage collector's collections
-by generation and their CPU time (``gc.callbacks``, every thread) up to that line.
+whole process (all threads) up to the executor's (or the early chunks') start, in the run
+phase (from there to ``finalize``), and after it; the total; and ``estimate_2core`` =
+before + run / 2 + after, a model of the command alone on 2 cores (the run phase uses both,
+the rest one), not a measurement. Where the report draws a figure in a forked child
+(``report_child``: the CPU of the process's waited-for children, ``os.times``), the report
+counts as the longer of this process's report and the child's. ``gc_collections`` /
+``gc_cpu`` count the cyclic garbage collector's collections by generation and their CPU time
+(``gc.callbacks``, every thread) up to that line.
 
 At exit it prints one ``EXITCPU {...}`` JSON line from an ``atexit`` handler registered before
 anything else (so it runs after every other one, the command's own included): the process's
@@ -129,9 +132,12 @@ def main(argv):
     run = FIRST_CPU["finalize"] - before
     after = end - FIRST_CPU["finalize"]
     report_cpu = sum(e[4] for e in EVENTS if e[0] == "write_report")
+    t = os.times()
+    child = t.children_user + t.children_system     # the report's forked figure (issue 13)
     print("PHASECPU " + json.dumps({
         "to_run_start": before, "run": run, "finalize_and_report": after,
-        "report": report_cpu, "total": end, "estimate_2core": before + run / 2 + after,
+        "report": report_cpu, "report_child": child, "total": end,
+        "estimate_2core": before + run / 2 + after - report_cpu + max(report_cpu, child),
         "wall_total": time.perf_counter() - T0, "load_average": os.getloadavg()[0],
         "gc_collections": list(GC["n"]), "gc_cpu": [round(c, 4) for c in GC["cpu"]],
         "gc_cpu_total": sum(GC["cpu"])}),
