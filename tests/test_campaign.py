@@ -325,7 +325,7 @@ def test_early_chunks_run_before_validate_and_give_the_same_rows(tmp_path, monke
                                                                   reference_run):
     # truth: run_chunk is a pure function of its arguments, so chunks started before the full
     # check of the draws give the rows of the reference campaign bit for bit; the order of
-    # the submissions shows that one chunk per worker thread did start first
+    # the submissions shows that two chunks per worker thread did start first (here all 3)
     import flexslew.campaign.definition as definition
     import flexslew.campaign.runner as runner
     calls = []
@@ -342,7 +342,7 @@ def test_early_chunks_run_before_validate_and_give_the_same_rows(tmp_path, monke
     monkeypatch.setattr(runner._Threads, "submit", submit)
     monkeypatch.setattr(definition.Campaign, "validate", validate)
     run_campaign(campaign(), tmp_path / "e", workers=2)
-    assert calls == [("chunk", 0), ("chunk", 1), ("validate", None), ("chunk", 2)]
+    assert calls == [("chunk", 0), ("chunk", 1), ("chunk", 2), ("validate", None)]
     ref_out, _ = reference_run
     assert as_bits(pq.read_table(tmp_path / "e" / "results.parquet")) == \
         as_bits(pq.read_table(ref_out / "results.parquet"))

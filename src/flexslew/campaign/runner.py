@@ -577,7 +577,8 @@ class _EarlyChunks:
     Between the scenario's loading and the first chunk the command works on one core
     (``validate`` draws and checks every sample, the manifest is built and checked, the
     directory made and locked, pyarrow imported): about 0.5 s in which the other core was
-    idle. One chunk per worker thread starts at once instead, on draws checked as
+    idle. Two chunks per worker thread start at once instead (one would be done before the
+    run loop takes over on a quiet machine), on draws checked as
     ``validate`` checks them (``Campaign.checked_draws``: no sample the full check would
     refuse is ever run). Their results are plain data held in their futures; nothing is
     written until the directory is locked, and the rows are those of the same chunks run
@@ -593,7 +594,7 @@ class _EarlyChunks:
     @classmethod
     def start(cls, campaign, workers):
         """Start them, or return None (an invalid first sample: ``validate`` reports it)."""
-        n = min(campaign.n_chunks, workers or os.cpu_count() or 1)
+        n = min(campaign.n_chunks, 2 * (workers or os.cpu_count() or 1))
         try:
             draws = [(k, *campaign.checked_draws(_indices(campaign, k))) for k in range(n)]
         except CampaignError:
