@@ -229,8 +229,10 @@ def main(argv=None):
                     cluster.close()
             wall = time.perf_counter() - t
             out[f"{label}_{w}w_wall_s"] = wall
-            out[f"{label}_{w}w_run_s"] = r.timings["run"]
-            out[f"{label}_{w}w_samples_per_s"] = a.samples / r.timings["run"]
+            # from the first chunk (issue 13: the first chunks may start before validate)
+            run_s = r.timings.get("run_from_first_chunk", r.timings["run"])
+            out[f"{label}_{w}w_run_s"] = run_s
+            out[f"{label}_{w}w_samples_per_s"] = a.samples / run_s
         out["threads_scaling_1_to_2"] = out["threads_1w_run_s"] / out["threads_2w_run_s"]
         if not a.skip_dask:
             out["dask_scaling_1_to_2"] = out["dask-local_1w_run_s"] / out["dask-local_2w_run_s"]

@@ -454,3 +454,12 @@ def test_forked_figure_falls_back_to_this_process(report_copy, monkeypatch, fail
     t = time.monotonic()
     assert _write_report_again(report_copy) == serial
     assert time.monotonic() - t < 30
+
+
+def test_early_chunks_are_counted_and_timed(reference_run):
+    # truth: the reference run (12 samples, chunks of 5, 2 workers: all 3 chunks start early)
+    # ran 3 chunks; its run from the first chunk includes the run loop, and has a CPU twin
+    _, res = reference_run
+    assert res.chunks_run == 3 and res.chunks_reused == 0
+    assert res.timings["run_from_first_chunk"] >= res.timings["run"] > 0
+    assert set(res.cpu_timings) == set(res.timings)

@@ -588,6 +588,8 @@ class _EarlyChunks:
 
     def __init__(self, ex, blas, futures):
         self.ex, self.blas, self.futures = ex, blas, futures
+        self.t = time.perf_counter()      # when they started (the run's timing starts here)
+        self.c = time.process_time()
         self.chunks = {f.chunk for f in futures}
         self.taken = False              # set when the run collects them
 
@@ -757,7 +759,6 @@ def _run_locked(campaign, store, scheduler, workers, resume, bar, on_chunk, repo
             if early is not None:         # the first chunks already run (_EarlyChunks)
                 early.taken = True
                 ex, pending = early.ex, set(early.futures)
-                todo = [k for k in todo if k not in early.chunks]
             else:
                 ex = _executor(scheduler, workers)
             t_start = time.perf_counter() - t1
@@ -767,7 +768,7 @@ def _run_locked(campaign, store, scheduler, workers, resume, bar, on_chunk, repo
             bar.stage(f"campaign [{label}]", campaign.samples, done_samples)
             # a bounded window of chunks in flight: draws are made as chunks are submitted,
             # so memory stays bounded and the first rows arrive at once, whatever the size
-            queue = list(reversed(todo))
+            queue = [k for k in reversed(todo) if early is None or k not in early.chunks]
             window = ex.window
             while queue or pending:
                 while queue and len(pending) < window:
@@ -823,6 +824,11 @@ def _run_locked(campaign, store, scheduler, workers, resume, bar, on_chunk, repo
         t_start = 0.0
     t_run = time.perf_counter() - t1 - t_start
     c_run = time.process_time() - c1 - c_start
+    # the run from its first chunk: with early chunks (started before validate) it began
+    # before t1; samples per second are campaign.samples / this
+    early_ran = early is not None and early.taken
+    t_chunks = time.perf_counter() - early.t if early_ran else t_run
+    c_chunks = time.process_time() - early.c if early_ran else c_run
     table = store.finalize(campaign, schema, cid)
     summary = {}
     t2 = time.perf_counter()
@@ -836,10 +842,11 @@ def _run_locked(campaign, store, scheduler, workers, resume, bar, on_chunk, repo
     return CampaignRun(out=store.root, summary=summary, executor=label,
                        chunks_run=len(todo), chunks_reused=len(done),
                        timings={"draws_and_checks": t_draw, "executor_start": t_start,
-                                "run": t_run,
+                                "run": t_run, "run_from_first_chunk": t_chunks,
                                 "report": t_report, "total": time.perf_counter() - t0},
                        cpu_timings={"draws_and_checks": c_draw, "executor_start": c_start,
-                                    "run": c_run, "report": c_report,
+                                    "run": c_run, "run_from_first_chunk": c_chunks,
+                                    "report": c_report,
                                     "total": time.process_time() - c0},
                        notes=list(store.notes), rows=table.num_rows,
                        error_rows=table.num_rows - errors)
