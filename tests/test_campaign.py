@@ -403,8 +403,8 @@ def test_forked_figure_gives_the_same_files(report_copy, monkeypatch):
     import os
 
     import flexslew.campaign.report as report
-    if not hasattr(os, "fork") or report._usable_cores() < 2:
-        pytest.skip("the forked path needs os.fork and 2 usable cores")
+    if not sys.platform.startswith("linux") or report._usable_cores() < 2:
+        pytest.skip("the forked path needs Linux and 2 usable cores")
     monkeypatch.setattr(report, "FORK_FIRST_FIGURE", False)
     serial = _write_report_again(report_copy)
     forks = []
@@ -432,8 +432,8 @@ def test_forked_figure_falls_back_to_this_process(report_copy, monkeypatch, fail
     import time
 
     import flexslew.campaign.report as report
-    if not hasattr(os, "fork") or report._usable_cores() < 2:
-        pytest.skip("the forked path needs os.fork and 2 usable cores")
+    if not sys.platform.startswith("linux") or report._usable_cores() < 2:
+        pytest.skip("the forked path needs Linux and 2 usable cores")
     monkeypatch.setattr(report, "FORK_FIRST_FIGURE", False)
     serial = _write_report_again(report_copy)
     parent = os.getpid()

@@ -8,6 +8,7 @@ import io
 import json
 import math
 import os
+import sys
 
 import numpy as np
 
@@ -318,7 +319,7 @@ def _png(build, table, campaign):
 
 
 #: Draw the first figure (the histograms, about half of the report's drawing) in a forked
-#: process while this one draws the others (POSIX with 2 or more usable cores; else in turn).
+#: process while this one draws the others (Linux with 2 or more usable cores; else in turn).
 FORK_FIRST_FIGURE = True
 #: How long to wait for the forked figure, s, before drawing it here instead.
 FORK_TIMEOUT_S = 120.0
@@ -335,7 +336,7 @@ def _figure_pngs(builders, table, campaign) -> list:
     """PNG bytes (or None) of each figure builder, in order, the same bytes however drawn.
 
     Matplotlib draws in Python holding the GIL, so threads cannot share the work; after the
-    run one core is idle. With ``FORK_FIRST_FIGURE`` (and ``os.fork``, two usable cores) the
+    run one core is idle. With ``FORK_FIRST_FIGURE`` (on Linux, two usable cores) the
     first figure is drawn by a forked child (it inherits the loaded plotting stack and the
     table; it writes nothing but the PNG bytes to a pipe and leaves with ``os._exit``, so no
     exit handler, buffer or file of this process is touched twice) while this process draws
@@ -347,7 +348,7 @@ def _figure_pngs(builders, table, campaign) -> list:
         table.column(k)
     _plt()
     child = None
-    if (FORK_FIRST_FIGURE and len(builders) > 1 and hasattr(os, "fork")
+    if (FORK_FIRST_FIGURE and len(builders) > 1 and sys.platform.startswith("linux")
             and _usable_cores() >= 2):
         child = _Forked(builders[0], table, campaign)
     try:
@@ -370,9 +371,14 @@ class _Forked:
 
     def __init__(self, build, table, campaign):
         self.pid = None
+        import warnings
         r, w = os.pipe()
         try:
-            pid = os.fork()
+            # Python >= 3.12 warns of a fork beside live threads (the run's idle pool); the
+            # child takes no lock of theirs: it only draws with Matplotlib and writes its pipe
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", DeprecationWarning)
+                pid = os.fork()
         except OSError:
             os.close(r)
             os.close(w)
