@@ -317,3 +317,149 @@ def test_lti_controller_campaign_compared_with_vsofc_and_replayed(tmp_path):
         r2 = _cli(["campaign", "replay", str(out), str(i), "--case", "pd-notch-is", "--json"])
         assert r2.exit_code == 0, r2.output
         assert json.loads(r2.stdout)["identical_to_row"] is True
+
+
+# --- the first chunks start before validate (issue 13) ---------------------------------------
+
+def test_early_chunks_run_before_validate_and_give_the_same_rows(tmp_path, monkeypatch,
+                                                                  reference_run):
+    # truth: run_chunk is a pure function of its arguments, so chunks started before the full
+    # check of the draws give the rows of the reference campaign bit for bit; the order of
+    # the submissions shows that two chunks per worker thread did start first (here all 3)
+    import flexslew.campaign.definition as definition
+    import flexslew.campaign.runner as runner
+    calls = []
+    real_submit, real_validate = runner._Threads.submit, definition.Campaign.validate
+
+    def submit(self, k, fn, *a):
+        calls.append(("chunk", k))
+        return real_submit(self, k, fn, *a)
+
+    def validate(self, **kw):
+        calls.append(("validate", None))
+        return real_validate(self, **kw)
+
+    monkeypatch.setattr(runner._Threads, "submit", submit)
+    monkeypatch.setattr(definition.Campaign, "validate", validate)
+    run_campaign(campaign(), tmp_path / "e", workers=2)
+    assert calls == [("chunk", 0), ("chunk", 1), ("chunk", 2), ("validate", None)]
+    ref_out, _ = reference_run
+    assert as_bits(pq.read_table(tmp_path / "e" / "results.parquet")) == \
+        as_bits(pq.read_table(ref_out / "results.parquet"))
+
+
+def test_no_early_chunk_on_an_invalid_first_draw(tmp_path, monkeypatch):
+    # truth: a first chunk with a draw validate refuses (coupling 1.5-2.5x: the mass matrix is
+    # not positive definite) is never run: validate reports it as before, nothing is written
+    import flexslew.campaign.runner as runner
+    ran = []
+    monkeypatch.setattr(runner, "run_chunk", lambda *a: ran.append(a))
+    bad = {"coupling_scale": {"dist": "uniform", "low": 1.5, "high": 2.5}}
+    with pytest.raises(CampaignError, match="sample .*not positive definite"):
+        run_campaign(campaign(disp=bad), tmp_path / "bad", workers=2)
+    assert ran == [] and not (tmp_path / "bad").exists()
+
+
+def test_early_chunks_dropped_when_the_directory_is_refused(tmp_path, monkeypatch):
+    # truth: the early chunks run before the directory is made; a directory that holds
+    # another campaign is still refused, and none of the early rows reaches it
+    out = tmp_path / "other"
+    run_campaign(campaign(n=3, chunk=3, seed=9), out, workers=1, report=False)
+    before = sorted(p.name for p in (out / "results").iterdir())
+    with pytest.raises(CampaignError, match="--resume"):
+        run_campaign(campaign(), out, workers=2)
+    assert sorted(p.name for p in (out / "results").iterdir()) == before
+
+
+# --- the report's first figure drawn in a forked process (issue 13) ---------------------------
+
+def _report_files(out):
+    names = ("figures/histograms.png", "figures/robustness.png", "figures/passfail.png",
+             "summary.html", "summary.json")
+    return {n: (out / n).read_bytes() for n in names}
+
+
+def _write_report_again(out):
+    from flexslew.campaign.manifest import campaign_from_manifest
+    from flexslew.campaign.report import write_report
+    from flexslew.campaign.store import Store
+    camp = campaign_from_manifest(json.loads((out / "campaign.json").read_text()), "test")
+    write_report(Store(out, create=False), camp, pq.read_table(out / "results.parquet"))
+    return _report_files(out)
+
+
+@pytest.fixture
+def report_copy(reference_run, tmp_path):
+    import shutil
+    out = tmp_path / "r"
+    shutil.copytree(reference_run[0], out)
+    return out
+
+
+def test_forked_figure_gives_the_same_files(report_copy, monkeypatch):
+    # truth: the serial path (every figure drawn in this process, as before) is the
+    # reference; drawn with the first figure in a forked child, every figure and the page
+    # are the same bytes, and a child was indeed forked
+    import os
+
+    import flexslew.campaign.report as report
+    if not sys.platform.startswith("linux") or report._usable_cores() < 2:
+        pytest.skip("the forked path needs Linux and 2 usable cores")
+    monkeypatch.setattr(report, "FORK_FIRST_FIGURE", False)
+    serial = _write_report_again(report_copy)
+    forks = []
+    real_fork = os.fork
+
+    def fork():
+        pid = real_fork()
+        if pid:
+            forks.append(pid)
+        return pid
+
+    monkeypatch.setattr(report, "FORK_FIRST_FIGURE", True)
+    monkeypatch.setattr(os, "fork", fork)
+    assert _write_report_again(report_copy) == serial
+    assert len(forks) == 1
+    with pytest.raises(ChildProcessError):           # reaped: no zombie left
+        os.waitpid(forks[0], os.WNOHANG)
+
+
+@pytest.mark.parametrize("failure", ["raises", "exits", "hangs"])
+def test_forked_figure_falls_back_to_this_process(report_copy, monkeypatch, failure):
+    # truth: whatever the child does wrong (an exception, a bare exit, no answer within the
+    # timeout), the figure is drawn here and the files are those of the serial path
+    import os
+    import time
+
+    import flexslew.campaign.report as report
+    if not sys.platform.startswith("linux") or report._usable_cores() < 2:
+        pytest.skip("the forked path needs Linux and 2 usable cores")
+    monkeypatch.setattr(report, "FORK_FIRST_FIGURE", False)
+    serial = _write_report_again(report_copy)
+    parent = os.getpid()
+    real = report.fig_histograms
+
+    def flaky(table, campaign):
+        if os.getpid() != parent:
+            if failure == "raises":
+                raise RuntimeError("child only")
+            if failure == "exits":
+                os._exit(0)
+            time.sleep(60)
+        return real(table, campaign)
+
+    monkeypatch.setattr(report, "fig_histograms", flaky)
+    monkeypatch.setattr(report, "FORK_FIRST_FIGURE", True)
+    monkeypatch.setattr(report, "FORK_TIMEOUT_S", 2.0)
+    t = time.monotonic()
+    assert _write_report_again(report_copy) == serial
+    assert time.monotonic() - t < 30
+
+
+def test_early_chunks_are_counted_and_timed(reference_run):
+    # truth: the reference run (12 samples, chunks of 5, 2 workers: all 3 chunks start early)
+    # ran 3 chunks; its run from the first chunk includes the run loop, and has a CPU twin
+    _, res = reference_run
+    assert res.chunks_run == 3 and res.chunks_reused == 0
+    assert res.timings["run_from_first_chunk"] >= res.timings["run"] > 0
+    assert set(res.cpu_timings) == set(res.timings)
