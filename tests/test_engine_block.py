@@ -16,6 +16,7 @@ from flexslew import _kernels
 from flexslew.actuator import Sensors
 from flexslew.controllers import SuperTwisting
 from flexslew.engine import _run
+from flexslew.metrics import METRIC_KEYS
 from flexslew.shaping import paper_shaper
 
 PLANT = FlexibleSpacecraft.paper()
@@ -58,6 +59,24 @@ def _both(plant, controller, samples, monkeypatch, **kw):
     return block, phase
 
 
+def _fused_equals_metrics_pass(plant, controller, samples, phase, residual_after):
+    # Truth: metrics_batch over the phase loop's recorded series. The block loop with the
+    # metrics accumulated in the loop records nothing and gives the same ten, bit for bit.
+    target = REF.target
+    fused = _run(plant, controller, samples, reference=REF, shaper=paper_shaper(),
+                 duration=4.0, dt=1e-3, record_xi=False, record="metrics",
+                 metrics=(target, residual_after))
+    assert fused["metrics"] is not None
+    assert fused["outs"][0].shape == (1, len(samples))     # theta not recorded
+    want = np.empty((len(samples), len(METRIC_KEYS)))
+    _kernels.metrics_batch(phase["outs"][0], phase["outs"][3], phase["outs"][6], 0,
+                           len(samples), 1e-3, target, phase["umin"], phase["umax"],
+                           residual_after, want)
+    assert np.array_equal(fused["status"], phase["status"])
+    assert np.array_equal(fused["metrics"], want, equal_nan=True)
+    return want
+
+
 @pytest.mark.parametrize("name", list(LAWS), ids=list(LAWS))
 def test_block_loop_equals_phase_loop_bit_for_bit(name, monkeypatch):
     c = LAWS[name]
@@ -73,6 +92,8 @@ def test_block_loop_equals_phase_loop_bit_for_bit(name, monkeypatch):
     # the run is not trivial: the torque reaches a limit somewhere and every slew moves
     assert np.any(np.abs(block["outs"][3]) >= 0.29)
     assert np.all(np.abs(block["outs"][0][-1]) > 0.01)
+    m = _fused_equals_metrics_pass(PLANT, c, _samples(11, act), phase, residual_after=1.5)
+    assert np.all(np.isfinite(m[:, [1, 2, 3, 4, 5, 6, 7, 8]]))   # residual window inside
 
 
 def test_block_loop_other_mode_counts_and_one_sample(monkeypatch):
@@ -84,6 +105,7 @@ def test_block_loop_other_mode_counts_and_one_sample(monkeypatch):
         for i in (0, 3, 6):
             assert np.array_equal(block["outs"][i], phase["outs"][i])
         assert np.array_equal(block["status"], phase["status"])
+        _fused_equals_metrics_pass(plant, c, _samples(B, act), phase, residual_after=5.0)
 
 
 def test_block_loop_marks_divergence_per_sample(monkeypatch):

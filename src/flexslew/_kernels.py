@@ -671,7 +671,7 @@ def closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, xi0,
                 ctype, cp, umin, umax, lag_keep, rate_step,
                 db0, dbamp, dist, noise_th, noise_rt, has_noise,
                 out_th, out_rt, out_Tc, out_T, out_ch, out_E, out_xi, record_xi,
-                status, user=None, io=None):
+                status, user=None, io=None, metrics=None):
     """Run ``steps`` controller samples for a batch of B plants.
 
     Phi (nb, 4, B) 2x2 blocks row-major, Gam (2nb, B): the exact ZOH update of each plant in
@@ -686,7 +686,10 @@ def closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, xi0,
     channels (``_record``; a Python controller's are written by its callback); out_xi (steps+1, 2nb, B) when record_xi. status (B,): -1 ok, else
     the sample index at which the state became non-finite. Metrics only (batch loop, B > 1):
     out_rt, out_Tc and the three out_ch given as (1, B) arrays are not written (theta, T, E
-    are); a single run records everything.
+    are); a single run records everything. ``metrics = (target, residual_after, out)``, for a
+    batch that :func:`block_loop` takes: today's ten metrics of every sample accumulated in the
+    loop into ``out`` (B, 10) (order: METRIC_KEYS; as :func:`metrics_batch` computes them from
+    the series), and nothing recorded (every output may then be a (1, B) stand-in).
 
     A batch (B > 1) runs each step in phases, each a loop over the batch (the last axis,
     contiguous): outputs, energy, control law, plant update. A metrics-only batch of a built-in
@@ -731,14 +734,19 @@ def closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, xi0,
         single_loop(sizes, (Phi, Gam, Cth, Crt), xi, ref, cp, hold, act, inp, state, outs,
                     status, io, *extra)
         energy_series(out_xi, R, r0, out_E, status)
-    elif plain and ctype in _BLOCK_LAWS and not record_xi and out_rt.shape[0] != steps + 1:
+    elif block_loop(ctype, B, record_xi, plain) and out_rt.shape[0] != steps + 1:
         # a metrics-only batch of a built-in law: the block loop (same bits, vectorised)
         swc = int(cp[8]) if ctype == VSOFC else 0
         comp = int(cp[10] > 0.5) if ctype in (VSOFC, STA) else 0
+        fused = int(metrics is not None)
+        mp = (float(metrics[0]), float(metrics[1]), metrics[2]) if fused else (0.0, 0.0,
+                                                                               np.empty((1, 1)))
         args = (int(steps), float(dt), (Phi, Gam, Cth, Crt), R, xi, ref, cp, hold, act, inp,
-                state, (out_th, out_T, out_E), status)
-        _block_entry(ctype, (2 * Phi.shape[0], int(r0), swc, comp), args)(
-            2 * Phi.shape[0], int(r0), swc, comp, *args)
+                state, (out_th, out_T, out_E), status, mp)
+        consts = (2 * Phi.shape[0], int(r0), swc, comp, fused)
+        _block_entry(ctype, consts, args)(*consts, *args)
+    elif metrics is not None:
+        raise ValueError("metrics in the loop: only the block loop's runs (block_loop)")
     else:
         batch_loop(sizes, r0, (Phi, Gam, Cth, Crt), R, xi, ref, cp, hold, act, inp, state, outs,
                    bool(record_xi), status, io, *extra)
@@ -967,7 +975,8 @@ def _block_rows(n, r0):
     """Row offsets of a block: state xi (n, from row 0), Phi (2n: the nb 2x2 blocks row-major),
     Gam, Cth, Crt (n each), R's rows r0..n-1 from the diagonal on, then one row per sample
     scalar (the law's states, the torque held, limits, D_B, status, this step's inputs and the
-    law's intermediate values); the last is the number of rows."""
+    law's intermediate values), then the nine metric accumulators (from row ``A0``) and the
+    two saturation thresholds; the last is the number of rows."""
     PHI = n
     GAM = PHI + 2 * n
     CTH = GAM + n
@@ -976,44 +985,49 @@ def _block_rows(n, r0):
     C0 = RR + (n - r0) * (n - r0 + 1) // 2
     return (PHI, GAM, CTH, CRT, RR, C0, C0 + 1, C0 + 2, C0 + 3, C0 + 4, C0 + 5, C0 + 6,
             C0 + 7, C0 + 8, C0 + 9, C0 + 10, C0 + 11, C0 + 12, C0 + 13, C0 + 14, C0 + 15,
-            C0 + 16, C0 + 17, C0 + 18)
+            C0 + 16, C0 + 17, C0 + 18, C0 + 27, C0 + 28, C0 + 29)
 
 
 @njit(cache=True, nogil=True)
-def _block_pid(n, r0, swc, comp, steps, dt, plant, R, xi, ref, cp, hold, act, inp, state,
-               outs, status):
-    """The batch time loop in blocks of the PID (metrics-only recording: theta, T and E into
-    ``outs``); ``n, r0, swc, comp`` are compiled in as constants, as in the two below."""
+def _block_pid(n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp, hold, act, inp,
+               state, outs, status, mp):
+    """The batch time loop in blocks of the PID: theta, T and E recorded into ``outs``, or,
+    ``fused``, the metrics accumulated as it runs into ``mp = (target, residual_after, out)``
+    (nothing recorded); ``n, r0, swc, comp, fused`` are compiled in as constants, as in the
+    two below."""
     literally(n)
     literally(r0)
-    _loop_block(PID, n, r0, SW_SIGN, False, steps, dt, plant, R, xi, ref, cp, hold, act, inp,
-                state, outs, status)
+    literally(fused)
+    _loop_block(PID, n, r0, SW_SIGN, False, fused == 1, steps, dt, plant, R, xi, ref, cp, hold,
+                act, inp, state, outs, status, mp)
 
 
 @njit(cache=True, nogil=True)
-def _block_vsofc(n, r0, swc, comp, steps, dt, plant, R, xi, ref, cp, hold, act, inp, state,
-                 outs, status):
+def _block_vsofc(n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp, hold, act, inp,
+                 state, outs, status, mp):
     literally(n)
     literally(r0)
     literally(swc)
     literally(comp)
-    _loop_block(VSOFC, n, r0, swc, comp == 1, steps, dt, plant, R, xi, ref, cp, hold, act,
-                inp, state, outs, status)
+    literally(fused)
+    _loop_block(VSOFC, n, r0, swc, comp == 1, fused == 1, steps, dt, plant, R, xi, ref, cp,
+                hold, act, inp, state, outs, status, mp)
 
 
 @njit(cache=True, nogil=True)
-def _block_sta(n, r0, swc, comp, steps, dt, plant, R, xi, ref, cp, hold, act, inp, state,
-               outs, status):
+def _block_sta(n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp, hold, act, inp,
+               state, outs, status, mp):
     literally(n)
     literally(r0)
     literally(comp)
-    _loop_block(STA, n, r0, SW_SIGN, comp == 1, steps, dt, plant, R, xi, ref, cp, hold, act,
-                inp, state, outs, status)
+    literally(fused)
+    _loop_block(STA, n, r0, SW_SIGN, comp == 1, fused == 1, steps, dt, plant, R, xi, ref, cp,
+                hold, act, inp, state, outs, status, mp)
 
 
 @njit(inline="always")
-def _loop_block(ctype, n, r0, swc, comp, steps, dt, plant, R, xi, ref, cp, hold, act, inp,
-                state, outs, status):
+def _loop_block(ctype, n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp, hold, act,
+                inp, state, outs, status, mp):
     Phi, Gam, Cth, Crt = plant
     rs, thm, thdm, Tm, sinDB = ref
     ew, cw, es, cs = hold
@@ -1021,8 +1035,11 @@ def _loop_block(ctype, n, r0, swc, comp, steps, dt, plant, R, xi, ref, cp, hold,
     db0, dbamp, dist, noise_th, noise_rt, has_noise = inp
     c0_init, c1_init, xc, xn = state
     out_th, out_T, out_E = outs
+    target, residual_after, mout = mp
+    band, sg, i0 = _metrics_consts(dt, target, residual_after)
+    a0 = _metrics_start()
     (PHI, GAM, CTH, CRT, RR, C0, C1, TP, UMIN, UMAX, DB0, DBA, ST, DI, NTH, NRT, TH, EN, EE,
-     ABSS, UC, KG, Z, ROWS) = _block_rows(n, r0)
+     ABSS, UC, KG, Z, A0, HIR, LOR, ROWS) = _block_rows(n, r0)
     P = _params(cp)
     beta = P[9]
     split = ctype == VSOFC and swc == SW_TANH
@@ -1053,6 +1070,10 @@ def _loop_block(ctype, n, r0, swc, comp, steps, dt, plant, R, xi, ref, cp, hold,
         W[_bx(o, DB0, s)] = db0[g]
         W[_bx(o, DBA, s)] = dbamp[g]
         W[_bx(o, ST, s)] = status[g]
+        for q in range(9):
+            W[_bx(o, A0 + q, s)] = a0[q]
+        W[_bx(o, HIR, s)] = umax[g] * (1.0 - 1e-9)
+        W[_bx(o, LOR, s)] = umin[g] * (1.0 - 1e-9)
     for k in range(steps + 1):
         rsk = rs[k]
         thmk = thm[k]
@@ -1123,9 +1144,20 @@ def _loop_block(ctype, n, r0, swc, comp, steps, dt, plant, R, xi, ref, cp, hold,
                     uc = _vsofc_torque(P, comp, Tmk, W[_bx(o, KG, s)], W[_bx(o, Z, s)], c1)
                 else:
                     uc = W[_bx(o, UC, s)]
-                T = _actuate(uc, W[_bx(o, UMIN, s)], W[_bx(o, UMAX, s)], W[_bx(o, TP, s)],
-                             rate_step, lag_keep)
+                Tp = W[_bx(o, TP, s)]
+                T = _actuate(uc, W[_bx(o, UMIN, s)], W[_bx(o, UMAX, s)], Tp, rate_step,
+                             lag_keep)
                 W[_bx(o, TP, s)] = T
+                if fused:
+                    a = _metrics_step((W[_bx(o, A0, s)], W[_bx(o, A0 + 1, s)],
+                                       W[_bx(o, A0 + 2, s)], W[_bx(o, A0 + 3, s)],
+                                       W[_bx(o, A0 + 4, s)], W[_bx(o, A0 + 5, s)],
+                                       W[_bx(o, A0 + 6, s)], W[_bx(o, A0 + 7, s)],
+                                       W[_bx(o, A0 + 8, s)]), k, steps, W[_bx(o, TH, s)], T,
+                                      Tp, W[_bx(o, EN, s)], target, band, sg,
+                                      W[_bx(o, HIR, s)], W[_bx(o, LOR, s)], dt, i0)
+                    for q in range(9):
+                        W[_bx(o, A0 + q, s)] = a[q]
                 if more:
                     c0, c1 = _update(ctype, P, cp, xc, xn, 0, dt, ew, cw, es, cs, T, uc,
                                      W[_bx(o, EE, s)], W[_bx(o, ABSS, s)], c0, c1, 0)
@@ -1142,16 +1174,23 @@ def _loop_block(ctype, n, r0, swc, comp, steps, dt, plant, R, xi, ref, cp, hold,
                         W[_bx(o, 2 * b + 1, s)] = (W[_bx(o, PHI + 4 * b + 2, s)] * x0
                                                    + W[_bx(o, PHI + 4 * b + 3, s)] * x1
                                                    + W[_bx(o, GAM + 2 * b + 1, s)] * u)
-            for s_ in range(BLOCK):
-                g = bl * BLOCK + s_
-                if g < B:
-                    s = np.uint64(s_)
-                    out_th[k, g] = W[_bx(o, TH, s)]
-                    out_T[k, g] = W[_bx(o, TP, s)]
-                    out_E[k, g] = W[_bx(o, EN, s)]
+            if not fused:
+                for s_ in range(BLOCK):
+                    g = bl * BLOCK + s_
+                    if g < B:
+                        s = np.uint64(s_)
+                        out_th[k, g] = W[_bx(o, TH, s)]
+                        out_T[k, g] = W[_bx(o, TP, s)]
+                        out_E[k, g] = W[_bx(o, EN, s)]
     for g in range(B):
         o = np.uint64((g // BLOCK) * ROWS * BLOCK)
-        status[g] = int(W[_bx(o, ST, np.uint64(g % BLOCK))])
+        s = np.uint64(g % BLOCK)
+        status[g] = int(W[_bx(o, ST, s)])
+        if fused:
+            _metrics_row((W[_bx(o, A0, s)], W[_bx(o, A0 + 1, s)], W[_bx(o, A0 + 2, s)],
+                          W[_bx(o, A0 + 3, s)], W[_bx(o, A0 + 4, s)], W[_bx(o, A0 + 5, s)],
+                          W[_bx(o, A0 + 6, s)], W[_bx(o, A0 + 7, s)], W[_bx(o, A0 + 8, s)]),
+                         W[_bx(o, TH, s)], steps + 1, dt, target, mout, g)
 
 
 #: controller code -> its block loop (the other laws, and recorded or appendage batches, take
@@ -1160,9 +1199,17 @@ _BLOCK_LAWS = {PID: _block_pid, VSOFC: _block_vsofc, STA: _block_sta}
 _BLOCK_ENTRIES: dict = {}
 
 
+def block_loop(ctype, B, record_xi, plain=True) -> bool:
+    """Whether a batch runs in the block loop when it records metrics only: a built-in PID,
+    VSOFC or super-twisting law, more than one sample, no modal states recorded, no appendage
+    loop (``plain``). Such a batch can also have its metrics accumulated in the loop
+    (``closed_loop(metrics=...)``: nothing recorded)."""
+    return ctype in _BLOCK_LAWS and B > 1 and not record_xi and plain
+
+
 def _block_entry(ctype, consts, args):
-    """The compiled block loop of law ``ctype`` for the constants ``consts`` (n, r0, swc, comp)
-    and the types of ``args``: compiled (or read from the disk cache) on first use, then taken
+    """The compiled block loop of law ``ctype`` for the constants ``consts`` (n, r0, swc, comp,
+    fused) and the types of ``args``: compiled (or read from the disk cache) on first use, then taken
     from a table. (Calling the dispatcher itself with ``literally`` arguments would re-run
     Numba's front end on every call to find them literal, ~25 ms or more.)"""
     sig = tuple(types.literal(v) for v in consts) + tuple(typeof(a) for a in args)
@@ -1182,44 +1229,101 @@ def metrics_kernel(th, T, E, col, dt, target, umin, umax, residual_after, out):
                   residual_after, out.reshape(1, out.shape[0]))
 
 
+@njit(inline="always")
+def _metrics_start():
+    """The accumulators of one run's metrics before its first sample (order of
+    :func:`_metrics_step`)."""
+    return (-1.0, -1e300, 0.0, 0.0, 0.0, 0.0, 0.0, math.nan, 0.0)
+
+
+@njit(inline="always")
+def _metrics_step(acc, k, steps, v, T, Tp, E, target, band, sg, hi, lo, dt, i0):
+    """The accumulators after sample ``k`` (theta ``v``, torque ``T``, the previous torque
+    ``Tp``, energy ``E``), in time order: the last sample outside the 2 % band, the peak of
+    ``sign(target) theta``, the peak ``|T|``, the samples at a limit (``hi``, ``lo``: the
+    limits less 1e-9 of them), the total variation ``sum |T_k - T_(k-1)|``, the effort
+    ``sum |T_k| dt`` (k < steps), the peak ``E``, the peak ``E`` from sample ``i0`` on (NaN
+    before), and ``sum (theta - target)^2`` since the band was last left (the RMS error after
+    settling, known once the run ends)."""
+    last_out, peak, peakT, sat, tv, effort, peakE, resE, sq = acc
+    d = v - target
+    if abs(d) > band:
+        last_out = float(k)
+        sq = 0.0
+    else:
+        sq += d * d
+    if v * sg > peak:
+        peak = v * sg
+    a = abs(T)
+    if a > peakT:
+        peakT = a
+    if T >= hi or T <= lo:
+        sat += 1.0
+    if k > 0:
+        tv += abs(T - Tp)
+    if k < steps:
+        effort += a * dt
+    if E > peakE:
+        peakE = E
+    if k >= i0 and (math.isnan(resE) or E > resE):
+        resE = E
+    return (last_out, peak, peakT, sat, tv, effort, peakE, resE, sq)
+
+
+@njit(inline="always")
+def _metrics_row(acc, th_end, m, dt, target, out, j):
+    """Row ``j`` of ``out`` (order: METRIC_KEYS) from a run's accumulators after its last
+    sample (``m`` samples; ``th_end``: theta at the last)."""
+    last_out, peak, peakT, sat, tv, effort, peakE, resE, sq = acc
+    steps = m - 1
+    if last_out == steps:
+        out[j, 0] = math.nan
+        settle = float(m)
+    else:
+        settle = last_out + 1.0
+        out[j, 0] = settle * dt
+    overshoot = 0.0
+    if target != 0.0:
+        overshoot = max(0.0, (peak - abs(target)) / abs(target) * 100.0)
+    out[j, 1] = overshoot
+    out[j, 2] = abs(th_end - target) * 180.0 / math.pi
+    out[j, 3] = peakT
+    out[j, 4] = sat / m
+    out[j, 5] = tv / (steps * dt)
+    out[j, 6] = effort
+    out[j, 7] = peakE
+    out[j, 8] = resE
+    rms = math.nan
+    if settle < m:
+        rms = math.sqrt(sq / (m - settle)) * 180.0 / math.pi
+    out[j, 9] = rms
+
+
+@njit(inline="always")
+def _metrics_consts(dt, target, residual_after):
+    """The 2 % band, the sign of the slew and the first sample of the residual window."""
+    return (0.02 * abs(target), 1.0 if target >= 0 else -1.0,
+            int(math.ceil(residual_after / dt - 1e-9)))
+
+
 @njit(cache=True, nogil=True)
 def metrics_batch(th, T, E, c0, c1, dt, target, umin, umax, residual_after, out):
     """The metrics of runs (columns) ``c0 <= j < c1`` of time-major (steps+1, B) series into
     row ``j - c0`` of ``out`` (order: METRIC_KEYS); ``umin``, ``umax``: one limit per run,
-    indexed ``j - c0``. Each pass walks the time axis once with one accumulator per run
-    (the runs in the inner, contiguous axis); each run's operations are the same, in the same
-    order, whatever ``c0``, ``c1`` and ``B``: a batch row equals its single run bit for bit."""
+    indexed ``j - c0``. One pass over the time axis, one set of accumulators per run
+    (:func:`_metrics_step`; the runs in the inner, contiguous axis); each run's operations are
+    the same, in the same order, whatever ``c0``, ``c1`` and ``B``, and the same as the block
+    loop's, which accumulates them as it runs: a batch row equals its single run bit for
+    bit."""
     m = th.shape[0]
     steps = m - 1
     nr = c1 - c0
-    band = 0.02 * abs(target)
-    sg = 1.0 if target >= 0 else -1.0
-    last_out = np.full(nr, -1, dtype=np.int64)
-    peak = np.full(nr, -1e300)
-    for k in range(m):
-        for j in range(nr):
-            v = th[k, c0 + j]
-            if abs(v - target) > band:
-                last_out[j] = k
-            if v * sg > peak[j]:
-                peak[j] = v * sg
-    settle_idx = np.empty(nr, dtype=np.int64)
+    band, sg, i0 = _metrics_consts(dt, target, residual_after)
+    acc = np.empty((nr, 9))
+    a0 = _metrics_start()
     for j in range(nr):
-        if last_out[j] == steps:
-            out[j, 0] = math.nan
-            settle_idx[j] = m
-        else:
-            settle_idx[j] = last_out[j] + 1
-            out[j, 0] = settle_idx[j] * dt
-        overshoot = 0.0
-        if target != 0.0:
-            overshoot = max(0.0, (peak[j] - abs(target)) / abs(target) * 100.0)
-        out[j, 1] = overshoot
-        out[j, 2] = abs(th[steps, c0 + j] - target) * 180.0 / math.pi
-    peakT = np.zeros(nr)
-    sat = np.zeros(nr, dtype=np.int64)
-    tv = np.zeros(nr)
-    effort = np.zeros(nr)
+        for q in range(9):
+            acc[j, q] = a0[q]
     hi = np.empty(nr)
     lo = np.empty(nr)
     for j in range(nr):
@@ -1227,44 +1331,14 @@ def metrics_batch(th, T, E, c0, c1, dt, target, umin, umax, residual_after, out)
         lo[j] = umin[j] * (1.0 - 1e-9)
     for k in range(m):
         for j in range(nr):
-            v = T[k, c0 + j]
-            a = abs(v)
-            if a > peakT[j]:
-                peakT[j] = a
-            if v >= hi[j] or v <= lo[j]:
-                sat[j] += 1
-        if k < steps:
-            for j in range(nr):
-                tv[j] += abs(T[k + 1, c0 + j] - T[k, c0 + j])
-                effort[j] += abs(T[k, c0 + j]) * dt
-    duration = steps * dt
-    peakE = np.zeros(nr)
-    resE = np.full(nr, math.nan)
-    i0 = int(math.ceil(residual_after / dt - 1e-9))
-    for k in range(m):
-        for j in range(nr):
-            v = E[k, c0 + j]
-            if v > peakE[j]:
-                peakE[j] = v
-        if k >= i0:
-            for j in range(nr):
-                v = E[k, c0 + j]
-                if math.isnan(resE[j]) or v > resE[j]:
-                    resE[j] = v
-    acc = np.zeros(nr)
-    for k in range(m):
-        for j in range(nr):
-            if k >= settle_idx[j]:
-                d = th[k, c0 + j] - target
-                acc[j] += d * d
+            Tp = T[k - 1, c0 + j] if k > 0 else 0.0
+            a = _metrics_step((acc[j, 0], acc[j, 1], acc[j, 2], acc[j, 3], acc[j, 4],
+                               acc[j, 5], acc[j, 6], acc[j, 7], acc[j, 8]), k, steps,
+                              th[k, c0 + j], T[k, c0 + j], Tp, E[k, c0 + j], target, band, sg,
+                              hi[j], lo[j], dt, i0)
+            for q in range(9):
+                acc[j, q] = a[q]
     for j in range(nr):
-        out[j, 3] = peakT[j]
-        out[j, 4] = sat[j] / m
-        out[j, 5] = tv[j] / duration
-        out[j, 6] = effort[j]
-        out[j, 7] = peakE[j]
-        out[j, 8] = resE[j]
-        rms = math.nan
-        if settle_idx[j] < m:
-            rms = math.sqrt(acc[j] / (m - settle_idx[j])) * 180.0 / math.pi
-        out[j, 9] = rms
+        _metrics_row((acc[j, 0], acc[j, 1], acc[j, 2], acc[j, 3], acc[j, 4], acc[j, 5],
+                      acc[j, 6], acc[j, 7], acc[j, 8]), th[steps, c0 + j], m, dt, target, out,
+                     j)

@@ -377,13 +377,16 @@ def _prepare_common(nominal, controller, reference, shaper, duration, dt, comman
 
 def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, duration, dt,
          record_xi: bool, command=None, command_mode="reference_model", active=None,
-         record: str = "all"):
+         record: str = "all", metrics=None):
     """Set up and run one compiled call for ``samples``.
 
     ``record``: ``"all"`` (every series) or ``"metrics"`` (a batch that reads only theta, T
     and E: theta', T_c and the channels are (1, B) stand-ins the batch loop does not write;
     a single-run loop, B = 1 with ``record_xi``, and a Python controller, whose callback
-    writes its channels, record everything). Internal: the callers pass a literal."""
+    writes its channels, record everything). Internal: the callers pass a literal.
+    ``metrics = (target, residual_after)`` with ``record="metrics"``: where the block loop
+    runs the batch (``_kernels.block_loop``), today's ten metrics are accumulated in the loop
+    and nothing is recorded; returned as ``r["metrics"]`` (B, 10), else ``None``."""
     if record not in ("all", "metrics"):
         raise SimulationError(f"record = {_short(record)}: must be 'all' or 'metrics'")
     steps, reference, ref, cp = _prepare_common(nominal, controller, reference, shaper,
@@ -445,7 +448,11 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
     lean = (record == "metrics" and not (B == 1 and record_xi)
             and controller.code != _kernels.PYTHON)
     ml = 1 if lean else steps + 1      # rows of theta', T_c and the channels
-    outs = [np.empty((m, B)) for m in (steps + 1, ml, ml, steps + 1, steps + 1)]
+    fused = (lean and metrics is not None and active is None
+             and _kernels.block_loop(int(controller.code), B, record_xi))
+    mf = 1 if fused else steps + 1     # rows of theta, T and E
+    outs = [np.empty((m, B)) for m in (mf, ml, ml, mf, mf)]
+    mout = np.empty((B, len(METRIC_KEYS))) if fused else None
     names = tuple(controller.channels)
     # the recorded channels, by name (Controller rule 7): one (steps + 1, B) slab each
     out_ch = np.full((max(len(names), 3), ml, B), np.nan)
@@ -469,7 +476,8 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
                              *outs[:4], (out_ch[0], out_ch[1], out_ch[2]), outs[4], out_xi,
                              record_xi, status,
                              user=controller.user_law() if controller.code == _kernels.NUMBA
-                             else None, io=io)
+                             else None, io=io,
+                             metrics=(metrics[0], metrics[1], mout) if fused else None)
     finally:
         if py is not None:
             _kernels.PY_RUNS.pop(py.slot, None)
@@ -479,7 +487,7 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
               for n, fill in (("S", math.nan), ("gamma", 0.0))]
     return dict(steps=steps, reference=reference, ref=ref, plants=plants, zohs=zohs,
                 outs=outs[:4] + compat + outs[4:], channels=channels, out_xi=out_xi,
-                status=status, dist=dist, umin=umin, umax=umax,
+                status=status, dist=dist, umin=umin, umax=umax, metrics=mout,
                 active=None if io is None else dict(u=io[-2], y=io[-1]),
                 py_errors=py.errors if py is not None else [None] * B)
 
@@ -813,17 +821,23 @@ def _batch_group(plant, controller, samples, idx, *, reference, shaper, duration
     lean = not needed & {"theta_rate", "torque_command", "S", "gamma"}
     # a batch of one takes the single-run loop (it records the modal states for the energy
     # pass): the same arithmetic either way, faster than the phase form for one sample
+    # with no extra metric, a block-loop batch accumulates today's ten in the loop and
+    # records nothing (_run, metrics=)
+    target = _hold(command, ReferenceModel() if reference is None else reference)
     r = _run(plant, controller, samples, reference=reference, shaper=shaper,
              duration=duration, dt=dt, record_xi=len(samples) == 1, command=command,
-             command_mode=mode, active=active, record="metrics" if lean else "all")
-    target = _hold(command, r["reference"])
-    # today's ten metrics of every sample in one pass over the kernel's time-major
+             command_mode=mode, active=active, record="metrics" if lean else "all",
+             metrics=None if extra else (target, float(residual_after)))
+    # else today's ten metrics of every sample in one pass over the kernel's time-major
     # (steps + 1, B) series, the samples in the inner (contiguous) axis: the same compiled
-    # formulas as a single run's (metrics_kernel is metrics_batch on one column)
+    # formulas as a single run's (metrics_kernel is metrics_batch on one column) and as the
+    # block loop's
     B = len(samples)
-    allm = np.empty((B, len(METRIC_KEYS)))
-    metrics_batch(r["outs"][0], r["outs"][3], r["outs"][6], 0, B, float(dt), target,
-                  r["umin"], r["umax"], float(residual_after), allm)
+    allm = r["metrics"]
+    if allm is None:
+        allm = np.empty((B, len(METRIC_KEYS)))
+        metrics_batch(r["outs"][0], r["outs"][3], r["outs"][6], 0, B, float(dt), target,
+                      r["umin"], r["umax"], float(residual_after), allm)
     if extra:
         from .metrics import evaluate
 
