@@ -361,21 +361,24 @@ def _actuate(uc, lo, hi, Tprev, rate_step, lag_keep):
 
 
 @njit(inline="always")
+def _block(p0, p1, p2, p3, g0, g1, x0, x1, u):
+    """One 2x2 modal block of the exact ZOH update: ``[p0 p1; p2 p3] [x0; x1] + [g0; g1] u``."""
+    return p0 * x0 + p1 * x1 + g0 * u, p2 * x0 + p3 * x1 + g1 * u
+
+
+@njit(inline="always")
 def _advance(Phi, Gam, xi, b, s, u):
     """The plant one sample on, modal block ``b`` of sample ``s``: the exact ZOH update."""
-    x0 = xi[2 * b, s]
-    x1 = xi[2 * b + 1, s]
-    xi[2 * b, s] = Phi[b, 0, s] * x0 + Phi[b, 1, s] * x1 + Gam[2 * b, s] * u
-    xi[2 * b + 1, s] = Phi[b, 2, s] * x0 + Phi[b, 3, s] * x1 + Gam[2 * b + 1, s] * u
+    xi[2 * b, s], xi[2 * b + 1, s] = _block(Phi[b, 0, s], Phi[b, 1, s], Phi[b, 2, s],
+                                            Phi[b, 3, s], Gam[2 * b, s], Gam[2 * b + 1, s],
+                                            xi[2 * b, s], xi[2 * b + 1, s], u)
 
 
 @njit(inline="always")
 def _advance_io(Phi, Gam, Ga, ua, xi, b, s, u):
     """:func:`_advance` with the appendage inputs: ``+ G_a u_a`` (their exact ZOH columns)."""
-    x0 = xi[2 * b, s]
-    x1 = xi[2 * b + 1, s]
-    v0 = Phi[b, 0, s] * x0 + Phi[b, 1, s] * x1 + Gam[2 * b, s] * u
-    v1 = Phi[b, 2, s] * x0 + Phi[b, 3, s] * x1 + Gam[2 * b + 1, s] * u
+    v0, v1 = _block(Phi[b, 0, s], Phi[b, 1, s], Phi[b, 2, s], Phi[b, 3, s], Gam[2 * b, s],
+                    Gam[2 * b + 1, s], xi[2 * b, s], xi[2 * b + 1, s], u)
     for a in range(Ga.shape[1]):
         v0 += Ga[2 * b, a, s] * ua[a, s]
         v1 += Ga[2 * b + 1, a, s] * ua[a, s]
@@ -439,7 +442,12 @@ def _loop_single(ctype, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, 
     """The time loop of one recorded run (B == 1): scalar code, stops at divergence.
 
     The energy is not computed here: :func:`energy_series` fills it in afterwards from
-    ``out_xi``. The law, actuator and plant step are the batch loop's own functions.
+    ``out_xi``. The law, actuator and plant step are the batch loop's own functions. The plant's
+    coefficients, the state and the run's scalars are first copied into fresh one-dimensional
+    local arrays and scalars (issue 13): the compiler cannot tell the argument arrays from the
+    output arrays written every step, so it reloads what it reads from them after every store,
+    and the (nb, 4, 1) / (2nb, 1) indexing costs address arithmetic; the same operations in the
+    same order, so every bit is the same.
     """
     steps, dt, nb, n = sizes
     Phi, Gam, Cth, Crt = plant
@@ -450,14 +458,30 @@ def _loop_single(ctype, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, 
     c0, c1, xc, xn = state
     out_th, out_rt, out_Tc, out_T, out_ch, out_E, out_xi = outs
     P = _params(cp)
+    swc, comp = P[8], P[10]
+    lo, hi, d0, da = umin[0], umax[0], db0[0], dbamp[0]
+    ph = np.empty(4 * nb)              # Phi's blocks, row-major, one after the other
+    g = np.empty(n)
+    ct = np.empty(n)
+    cr = np.empty(n)
+    x2 = np.empty((n, 1))              # the state; x is the same memory, one-dimensional
+    x = x2.reshape(n)
+    for b in range(nb):
+        for j in range(4):
+            ph[4 * b + j] = Phi[b, j, 0]
+    for i in range(n):
+        g[i] = Gam[i, 0]
+        ct[i] = Cth[i, 0]
+        cr[i] = Crt[i, 0]
+        x[i] = xi[i, 0]
     Tprev = 0.0
     for k in range(steps + 1):
         th = 0.0
         rt = 0.0
         for i in range(n):
-            th += Cth[i, 0] * xi[i, 0]
-            rt += Crt[i, 0] * xi[i, 0]
-            out_xi[k, i, 0] = xi[i, 0]
+            th += ct[i] * x[i]
+            rt += cr[i] * x[i]
+            out_xi[k, i, 0] = x[i]
         if not (math.isfinite(th) and math.isfinite(rt)):
             status[0] = k
             return
@@ -466,9 +490,9 @@ def _loop_single(ctype, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, 
         if has_noise:
             thm_ += noise_th[k, 0]
             rtm_ += noise_rt[k, 0]
-        uc, e, Sval, absS = _control(ctype, P[8], P[10], P, cp, xc, 0, thm_, rtm_, rs[k], thm[k],
+        uc, e, Sval, absS = _control(ctype, swc, comp, P, cp, xc, 0, thm_, rtm_, rs[k], thm[k],
                                      thdm[k], Tm[k], c0, c1, user)
-        T = _actuate(uc, umin[0], umax[0], Tprev, rate_step, lag_keep)
+        T = _actuate(uc, lo, hi, Tprev, rate_step, lag_keep)
         Tprev = T
         out_th[k, 0] = th
         out_rt[k, 0] = rt
@@ -476,18 +500,21 @@ def _loop_single(ctype, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, 
         out_T[k, 0] = T
         _record(ctype, P, out_ch, k, 0, Sval, c0, c1, xc)
         if IO:
-            _io_step(io, xi, k, 0)
+            _io_step(io, x2, k, 0)
         if k == steps:
             return
         c0, c1 = _update(ctype, P, cp, xc, xn, 0, dt, ew, cw, es, cs, T, uc, e, absS, c0, c1,
                          user)
-        u = _plant_input(db0[0], dbamp[0], sinDB[k], T, dist[k, 0])
+        u = _plant_input(d0, da, sinDB[k], T, dist[k, 0])
         if IO:
             for b in range(nb):
-                _advance_io(Phi, Gam, io[0], io[13], xi, b, 0, u)
+                _advance_io(Phi, Gam, io[0], io[13], x2, b, 0, u)
         else:
             for b in range(nb):
-                _advance(Phi, Gam, xi, b, 0, u)
+                o = 4 * b
+                x[2 * b], x[2 * b + 1] = _block(ph[o], ph[o + 1], ph[o + 2], ph[o + 3],
+                                                g[2 * b], g[2 * b + 1], x[2 * b], x[2 * b + 1],
+                                                u)
 
 
 @njit(inline="always")
