@@ -335,6 +335,18 @@ def test_batch_reports_divergence_per_sample():
     assert math.isnan(b.metrics["peak_energy"][0]) and math.isfinite(b.metrics["peak_energy"][1])
 
 
+def test_single_run_divergence_sample_equals_batch_row():
+    # Truth: the batch loop, which checks theta, theta' and E inside the loop. A batch of one
+    # takes the single-run loop, whose energy pass (energy_series, in time blocks) marks this
+    # divergence (E overflows while theta is still finite, sample 61): the same sample and
+    # message as the same plant's row of a batch of two.
+    s = Sample(actuator=Actuator(torque_limit=1e300))
+    one = simulate_batch(PLANT, PIDAntiWindup(kd=1e7), [s], duration=2.0, dt=1e-3)
+    two = simulate_batch(PLANT, PIDAntiWindup(kd=1e7), [s, Sample()], duration=2.0, dt=1e-3)
+    assert one.status[0] > 0 and one.status[0] == two.status[0]
+    assert one.errors[0] == two.errors[0]
+
+
 @pytest.mark.parametrize("make", [
     lambda: VSOFC(lam=0.0), lambda: VSOFC(lam=-1.0), lambda: VSOFC(delta_B=1.0),
     lambda: VSOFC(delta_B=1.5), lambda: VSOFC(sigma=0.0), lambda: VSOFC(sigma=-0.5),

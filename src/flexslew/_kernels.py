@@ -57,8 +57,9 @@ def modal_to_physical(xi, Tt):
     return x
 
 
-#: rows per block of the time-vectorised energy pass (fits in the L1/L2 cache)
-EBLOCK = 256
+#: rows per block of the time-vectorised energy pass (the block, 12 x 128 doubles for the
+#: paper's plant, and its sums stay in the L1 cache; 256 measured 10 % slower, issue 13)
+EBLOCK = 128
 
 
 @njit(cache=True, nogil=True)
@@ -67,7 +68,8 @@ def energy_series(out_xi, R, r0, out_E, status):
 
     Every ``E_k`` is summed in the batch kernel's order (``y_r`` over ``j >= r`` ascending, then
     ``E`` over ``r`` ascending), so it equals the batch value bit for bit. Marks divergence at the
-    first non-finite ``E`` if that comes before the loop's own stop.
+    first non-finite ``E`` if that comes before the loop's own stop. ``out_xi`` (m, n, 1) and
+    ``out_E`` (m, 1) are C-contiguous (engine._run): read and written through flat views.
     """
     m = out_xi.shape[0]
     n = R.shape[0]
@@ -75,12 +77,17 @@ def energy_series(out_xi, R, r0, out_E, status):
     y = np.empty(EBLOCK)
     Eb = np.empty(EBLOCK)
     xb = np.empty((n, EBLOCK))
+    xf = xb.reshape(n * EBLOCK)
+    ox = out_xi.reshape(out_xi.size)
+    oE = out_E.reshape(out_E.size)
     for k0 in range(0, last, EBLOCK):
         mb = min(EBLOCK, last - k0)
         for i in range(mb):
-            Eb[i] = 0.0
+            o = (k0 + i) * n
             for j in range(n):
-                xb[j, i] = out_xi[k0 + i, j, 0]
+                xf[j * EBLOCK + i] = ox[o + j]
+        for i in range(mb):
+            Eb[i] = 0.0
         for r in range(r0, n):
             for i in range(mb):
                 y[i] = 0.0
@@ -92,9 +99,12 @@ def energy_series(out_xi, R, r0, out_E, status):
             for i in range(mb):
                 Eb[i] += y[i] * y[i]
         for i in range(mb):
-            out_E[k0 + i, 0] = Eb[i]
-            if not math.isfinite(Eb[i]) and status[0] < 0:
-                status[0] = k0 + i
+            oE[k0 + i] = Eb[i]
+        if status[0] < 0:
+            for i in range(mb):
+                if not math.isfinite(Eb[i]):
+                    status[0] = k0 + i
+                    break
 
 
 @njit(cache=True, nogil=True)
