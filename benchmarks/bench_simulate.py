@@ -246,6 +246,15 @@ def measure(short: float, repeat: int):
         real(*a, **akw)
     t_kernel, _ = best(kernel, 3 * repeat)
     res["ns_per_step"] = t_kernel / steps * 1e9
+    # of which the energy pass after the loop (issue 13: the split of the kernel's cost)
+    _, R, r0, _, _ = K._prepare(a[13], a[1], a[6], a[7], a[14])
+    est = np.full(1, -1, dtype=np.int64)
+
+    def energy():
+        est[:] = -1
+        K.energy_series(a[31], R, r0, a[30], est)
+    t_energy, _ = best(energy, 3 * repeat)
+    res["energy_ns_per_step"] = t_energy / steps * 1e9
 
     # bare arithmetic
     z = modal_zoh(c["plant"], DT)
@@ -541,10 +550,12 @@ def show(res):
               f"(first {si['horizon_s']:g} s only, disturbance and D_B(t) on): "
               f"theta {si['theta_rad']:.2e} rad, modal {si['modal']:.2e}")
     tk = Table(title="cost per step")
-    for col in ("kernel ns/step", "bare open-loop ns/step", "kernel / bare",
-                "bare closed-loop ns/step", "kernel / bare closed", "simulate() ns/step"):
+    for col in ("kernel ns/step", "of which energy pass", "bare open-loop ns/step",
+                "kernel / bare", "bare closed-loop ns/step", "kernel / bare closed",
+                "simulate() ns/step"):
         tk.add_column(col, justify="right")
-    tk.add_row(f"{res['ns_per_step']:.1f}", f"{res['bare_ns_per_step']:.1f}",
+    tk.add_row(f"{res['ns_per_step']:.1f}", f"{res['energy_ns_per_step']:.1f}",
+               f"{res['bare_ns_per_step']:.1f}",
                f"{res['kernel_over_bare']:.1f}", f"{res['bare_closed_ns_per_step']:.1f}",
                f"{res['kernel_over_bare_closed']:.1f}", f"{res['simulate_ns_per_step']:.1f}")
     con.print(tk)
