@@ -469,6 +469,72 @@ def measure_builtins(repeat: int = 7, duration: float = 20.0, controllers=None) 
     return out
 
 
+SPLIT_LAWS = {"pid_awc": "fs.PIDAntiWindup()", "vsofc_sign": "fs.VSOFC()",
+              "vsofc_sc_tanh": "fs.VSOFC(compensator=True, switching='tanh')"}
+
+
+def measure_kernel_split(repeat: int = 9, duration: float = DURATION) -> dict:
+    """Thread CPU ns per step (best of ``repeat``) of a single run's compiled call
+    (``closed_loop``: ``_prepare``, the single loop, the energy pass), of the single loop alone
+    and of the energy pass alone (``energy_series``), for three laws on the paper's shaper,
+    60 s at 1 kHz (issue 13). Uses only names a baseline checkout has, so
+    ``PYTHONPATH=OLD/src python benchmarks/bench_simulate.py --kernel-split`` times the old code."""
+    import flexslew as fs
+    import flexslew._kernels as K
+    from flexslew.shaping import paper_shaper
+
+    plant = fs.FlexibleSpacecraft.paper()
+    steps = int(round(duration / DT))
+    loops = {K.PID: K._single_pid, K.VSOFC: K._single_vsofc}
+
+    def cpu_best(fn):
+        ts = []
+        for _ in range(repeat):
+            t = time.thread_time()
+            fn()
+            ts.append(time.thread_time() - t)
+        return min(ts) / steps * 1e9
+
+    out = {}
+    for name, make in SPLIT_LAWS.items():
+        cap = {}
+        real = K.closed_loop
+
+        def spy(*a, **k):
+            cap["a"], cap["k"] = a, k
+            return real(*a, **k)
+        K.closed_loop = spy
+        try:
+            fs.simulate(plant, eval(make, {"fs": fs}), shaper=paper_shaper(), duration=duration,
+                        dt=DT)
+        finally:
+            K.closed_loop = real
+        a, k = cap["a"], cap["k"]
+        (dt, Phi, Q, xi0, ctype, cp, status) = (a[1], a[2], a[6], a[7], a[13], a[14], a[33])
+        xi, R, r0, hold, state = K._prepare(ctype, dt, Q, xi0, cp)
+        sizes = (steps, float(dt), Phi.shape[0], 2 * Phi.shape[0])
+        args = (sizes, (Phi, a[3], a[4], a[5]), xi, a[8:13], cp, hold,
+                (a[15], a[16], float(a[17]), float(a[18])), (*a[19:24], bool(a[24])), state,
+                (*a[25:29], a[29], a[30], a[31]), status, K.no_io(2 * Phi.shape[0], steps, 1))
+
+        def full():
+            status[:] = -1
+            real(*a, **k)
+
+        def loop():
+            status[:] = -1
+            loops[ctype](*args[:2], xi0.copy(), *args[3:])
+
+        def energy():
+            status[:] = -1
+            K.energy_series(a[31], R, r0, a[30], status)
+        for part, fn in (("kernel", full), ("loop", loop), ("energy", energy)):
+            fn()
+            out[f"{name}_{part}"] = cpu_best(fn)
+    out["load_average"] = list(os.getloadavg())
+    return out
+
+
 BASELINE_CHILD = r"""
 import json, sys
 sys.path.insert(0, {bench_dir!r})
@@ -589,11 +655,17 @@ def main(argv=None):
                          "/path/to/main/src) in the same run: builtin_over_baseline")
     ap.add_argument("--builtins-only", action="store_true",
                     help="only the per-step cost of the built-in controllers")
+    ap.add_argument("--kernel-split", action="store_true",
+                    help="only the thread CPU ns/step of a single run's compiled call, its loop "
+                         "and its energy pass, for three laws (issue 13)")
     ap.add_argument("--no-builtins", action="store_true",
                     help="skip the per-step cost of the built-in controllers (a shorter run)")
     args = ap.parse_args(argv)
     if args.builtins_only:
         print(json.dumps(builtins_side_by_side(args.baseline), indent=2))
+        return
+    if args.kernel_split:
+        print(json.dumps(measure_kernel_split()))
         return
     res = measure(args.short, args.repeat)
     if not args.no_builtins:
