@@ -70,6 +70,25 @@ def case():
 CPU = {}
 
 
+def captured_call(run):
+    """The positional and keyword arguments of the compiled ``_kernels.closed_loop`` call that
+    ``run()`` makes (the call itself runs as usual)."""
+    import flexslew._kernels as K
+
+    cap = {}
+    real = K.closed_loop
+
+    def spy(*a, **k):
+        cap["a"], cap["k"] = a, k
+        return real(*a, **k)
+    K.closed_loop = spy
+    try:
+        run()
+    finally:
+        K.closed_loop = real
+    return cap["a"], cap["k"]
+
+
 def best(fn, repeat, name=None):
     """Best wall time of ``repeat`` calls (and, under ``name``, the best CPU time of all threads)."""
     ts, cs = [], []
@@ -228,18 +247,8 @@ def measure(short: float, repeat: int):
     res["flexslew_s"], r = best(sim, repeat, "flexslew")
 
     # kernel alone: capture the arguments of the compiled call
-    cap = {}
     real = K.closed_loop
-
-    def spy(*a, **k):
-        cap["a"], cap["k"] = a, k
-        return real(*a, **k)
-    K.closed_loop = spy
-    try:
-        sim()
-    finally:
-        K.closed_loop = real
-    a, akw = cap["a"], cap["k"]
+    a, akw = captured_call(sim)
 
     def kernel():
         a[-1][:] = -1
@@ -447,18 +456,8 @@ def measure_builtins(repeat: int = 7, duration: float = 20.0, controllers=None) 
         for form, run, per in (("single", lambda: fs.simulate(plant, ctl, **kw), steps),
                                ("batch", lambda: fs.simulate_batch(plant, ctl, samples, **kw),
                                 steps * BATCH)):
-            cap = {}
             real = K.closed_loop
-
-            def spy(*a, **k):
-                cap["a"], cap["k"] = a, k
-                return real(*a, **k)
-            K.closed_loop = spy
-            try:
-                run()
-            finally:
-                K.closed_loop = real
-            a, k = cap["a"], cap["k"]
+            a, k = captured_call(run)
 
             def kernel():
                 a[-1][:] = -1
@@ -497,19 +496,10 @@ def measure_kernel_split(repeat: int = 9, duration: float = DURATION) -> dict:
 
     out = {}
     for name, make in SPLIT_LAWS.items():
-        cap = {}
         real = K.closed_loop
-
-        def spy(*a, **k):
-            cap["a"], cap["k"] = a, k
-            return real(*a, **k)
-        K.closed_loop = spy
-        try:
-            fs.simulate(plant, eval(make, {"fs": fs}), shaper=paper_shaper(), duration=duration,
-                        dt=DT)
-        finally:
-            K.closed_loop = real
-        a, k = cap["a"], cap["k"]
+        a, k = captured_call(lambda: fs.simulate(plant, eval(make, {"fs": fs}),
+                                                 shaper=paper_shaper(), duration=duration,
+                                                 dt=DT))
         (dt, Phi, Q, xi0, ctype, cp, status) = (a[1], a[2], a[6], a[7], a[13], a[14], a[33])
         xi, R, r0, hold, state = K._prepare(ctype, dt, Q, xi0, cp)
         sizes = (steps, float(dt), Phi.shape[0], 2 * Phi.shape[0])

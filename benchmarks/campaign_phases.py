@@ -66,9 +66,8 @@ EVENTS = []          # (label, wall start, wall end, thread name, thread CPU)
 FIRST_CPU = {}       # label -> process CPU time at its first call
 
 
-def _wrap(owner, name):
-    fn = getattr(owner, name)
-
+def _timed(fn, name):
+    """``fn`` recording its wall span, thread and thread CPU into EVENTS."""
     def wrapper(*args, **kw):
         t, c = time.perf_counter(), time.thread_time()
         FIRST_CPU.setdefault(name, time.process_time())
@@ -77,21 +76,15 @@ def _wrap(owner, name):
         finally:
             EVENTS.append((name, t - T0, time.perf_counter() - T0,
                            threading.current_thread().name, time.thread_time() - c))
-    setattr(owner, name, wrapper)
+    return wrapper
+
+
+def _wrap(owner, name):
+    setattr(owner, name, _timed(getattr(owner, name), name))
 
 
 def _wrap_classmethod(cls, name):
-    fn = getattr(cls, name)
-
-    def wrapper(*args, **kw):
-        t, c = time.perf_counter(), time.thread_time()
-        FIRST_CPU.setdefault(name, time.process_time())
-        try:
-            return fn(*args, **kw)
-        finally:
-            EVENTS.append((name, t - T0, time.perf_counter() - T0,
-                           threading.current_thread().name, time.thread_time() - c))
-    setattr(cls, name, staticmethod(wrapper))
+    setattr(cls, name, staticmethod(_timed(getattr(cls, name), name)))
 
 
 def main(argv):
