@@ -775,12 +775,12 @@ def closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, xi0,
         # a metrics-only batch of a built-in law: the block loop (same bits, vectorised)
         swc = int(cp[8]) if ctype == VSOFC else 0
         comp = int(cp[10] > 0.5) if ctype in (VSOFC, STA) else 0
-        fused = int(metrics is not None)
+        fused = metrics is not None
         mp = (float(metrics[0]), float(metrics[1]), metrics[2]) if fused else (0.0, 0.0,
                                                                                np.empty((1, 1)))
-        args = (int(steps), float(dt), (Phi, Gam, Cth, Crt), R, xi, ref, cp, hold, act, inp,
-                state, (out_th, out_T, out_E), status, mp)
-        consts = (2 * Phi.shape[0], int(r0), swc, comp, fused)
+        args = (comp, fused, int(steps), float(dt), (Phi, Gam, Cth, Crt), R, xi, ref, cp, hold,
+                act, inp, state, (out_th, out_T, out_E), status, mp)
+        consts = (2 * Phi.shape[0], int(r0), swc)
         _block_entry(ctype, consts, args)(*consts, *args)
     elif metrics is not None:
         raise ValueError("metrics in the loop: only the block loop's runs (block_loop)")
@@ -1001,10 +1001,10 @@ _LAWS = {PID: (_single_pid, _batch_pid), VSOFC: (_single_vsofc, _batch_vsofc),
 BLOCK = 8
 
 
-@njit(inline="always")
-def _bx(o, row, s):
-    """The index of ``(row, lane s)`` in the block at offset ``o`` of the packed array."""
-    return o + np.uint64(row) * np.uint64(BLOCK) + s
+#: the lane stride of the packed array, unsigned: element ``(row, lane s)`` of the block at
+#: offset ``o`` is ``o + uint64(row) * UB + s`` (written out: an inline function per access
+#: doubled the compile time)
+UB = np.uint64(BLOCK)
 
 
 @njit(inline="always")
@@ -1030,12 +1030,11 @@ def _block_pid(n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp, hold, 
                state, outs, status, mp):
     """The batch time loop in blocks of the PID: theta, T and E recorded into ``outs``, or,
     ``fused``, the metrics accumulated as it runs into ``mp = (target, residual_after, out)``
-    (nothing recorded); ``n, r0, swc, comp, fused`` are compiled in as constants, as in the
-    two below."""
+    (nothing recorded); ``n, r0`` and (VSOFC) ``swc`` are compiled in as constants, as in the
+    two below (``comp`` and ``fused`` are not: selects, not calls; fewer copies to compile)."""
     literally(n)
     literally(r0)
-    literally(fused)
-    _loop_block(PID, n, r0, SW_SIGN, False, fused == 1, steps, dt, plant, R, xi, ref, cp, hold,
+    _loop_block(PID, n, r0, SW_SIGN, False, fused, steps, dt, plant, R, xi, ref, cp, hold,
                 act, inp, state, outs, status, mp)
 
 
@@ -1045,9 +1044,7 @@ def _block_vsofc(n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp, hold
     literally(n)
     literally(r0)
     literally(swc)
-    literally(comp)
-    literally(fused)
-    _loop_block(VSOFC, n, r0, swc, comp == 1, fused == 1, steps, dt, plant, R, xi, ref, cp,
+    _loop_block(VSOFC, n, r0, swc, comp == 1, fused, steps, dt, plant, R, xi, ref, cp,
                 hold, act, inp, state, outs, status, mp)
 
 
@@ -1056,9 +1053,7 @@ def _block_sta(n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp, hold, 
                state, outs, status, mp):
     literally(n)
     literally(r0)
-    literally(comp)
-    literally(fused)
-    _loop_block(STA, n, r0, SW_SIGN, comp == 1, fused == 1, steps, dt, plant, R, xi, ref, cp,
+    _loop_block(STA, n, r0, SW_SIGN, comp == 1, fused, steps, dt, plant, R, xi, ref, cp,
                 hold, act, inp, state, outs, status, mp)
 
 
@@ -1088,29 +1083,29 @@ def _loop_block(ctype, n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp
         o = np.uint64((g // BLOCK) * ROWS * BLOCK)
         s = np.uint64(g % BLOCK)
         for i in range(n):
-            W[_bx(o, i, s)] = xi[i, g]
-            W[_bx(o, GAM + i, s)] = Gam[i, g]
-            W[_bx(o, CTH + i, s)] = Cth[i, g]
-            W[_bx(o, CRT + i, s)] = Crt[i, g]
+            W[(o + np.uint64(i) * UB + s)] = xi[i, g]
+            W[(o + np.uint64(GAM + i) * UB + s)] = Gam[i, g]
+            W[(o + np.uint64(CTH + i) * UB + s)] = Cth[i, g]
+            W[(o + np.uint64(CRT + i) * UB + s)] = Crt[i, g]
         for b in range(n // 2):
             for j in range(4):
-                W[_bx(o, PHI + 4 * b + j, s)] = Phi[b, j, g]
+                W[(o + np.uint64(PHI + 4 * b + j) * UB + s)] = Phi[b, j, g]
         q = RR
         for r in range(r0, n):
             for j in range(r, n):
-                W[_bx(o, q, s)] = R[r, j, g]
+                W[(o + np.uint64(q) * UB + s)] = R[r, j, g]
                 q += 1
-        W[_bx(o, C0, s)] = c0_init
-        W[_bx(o, C1, s)] = c1_init
-        W[_bx(o, UMIN, s)] = umin[g]
-        W[_bx(o, UMAX, s)] = umax[g]
-        W[_bx(o, DB0, s)] = db0[g]
-        W[_bx(o, DBA, s)] = dbamp[g]
-        W[_bx(o, ST, s)] = status[g]
+        W[(o + np.uint64(C0) * UB + s)] = c0_init
+        W[(o + np.uint64(C1) * UB + s)] = c1_init
+        W[(o + np.uint64(UMIN) * UB + s)] = umin[g]
+        W[(o + np.uint64(UMAX) * UB + s)] = umax[g]
+        W[(o + np.uint64(DB0) * UB + s)] = db0[g]
+        W[(o + np.uint64(DBA) * UB + s)] = dbamp[g]
+        W[(o + np.uint64(ST) * UB + s)] = status[g]
         for q in range(9):
-            W[_bx(o, A0 + q, s)] = a0[q]
-        W[_bx(o, HIR, s)] = umax[g] * (1.0 - 1e-9)
-        W[_bx(o, LOR, s)] = umin[g] * (1.0 - 1e-9)
+            W[(o + np.uint64(A0 + q) * UB + s)] = a0[q]
+        W[(o + np.uint64(HIR) * UB + s)] = umax[g] * (1.0 - 1e-9)
+        W[(o + np.uint64(LOR) * UB + s)] = umin[g] * (1.0 - 1e-9)
     for k in range(steps + 1):
         rsk = rs[k]
         thmk = thm[k]
@@ -1126,105 +1121,106 @@ def _loop_block(ctype, n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp
                 g = bl * BLOCK + s_
                 if g < B:
                     s = np.uint64(s_)
-                    W[_bx(o, DI, s)] = dist[k, g]
+                    W[(o + np.uint64(DI) * UB + s)] = dist[k, g]
                     if has_noise:
-                        W[_bx(o, NTH, s)] = noise_th[k, g]
-                        W[_bx(o, NRT, s)] = noise_rt[k, g]
+                        W[(o + np.uint64(NTH) * UB + s)] = noise_th[k, g]
+                        W[(o + np.uint64(NRT) * UB + s)] = noise_rt[k, g]
             # outputs, energy, status and the law (up to tanh): vector code over the block
             for s_ in range(BLOCK):
                 s = np.uint64(s_)
                 th = 0.0
                 rt = 0.0
                 for i in range(n):
-                    th += W[_bx(o, CTH + i, s)] * W[_bx(o, i, s)]
-                    rt += W[_bx(o, CRT + i, s)] * W[_bx(o, i, s)]
+                    th += W[(o + np.uint64(CTH + i) * UB + s)] * W[(o + np.uint64(i) * UB + s)]
+                    rt += W[(o + np.uint64(CRT + i) * UB + s)] * W[(o + np.uint64(i) * UB + s)]
                 E = 0.0
                 q = RR
                 for r in range(r0, n):
                     y = 0.0
                     for j in range(r, n):
-                        y += W[_bx(o, q, s)] * W[_bx(o, j, s)]
+                        y += W[(o + np.uint64(q) * UB + s)] * W[(o + np.uint64(j) * UB + s)]
                         q += 1
                     E += y * y
-                st = W[_bx(o, ST, s)]
+                st = W[(o + np.uint64(ST) * UB + s)]
                 bad = not (math.isfinite(th) and math.isfinite(rt) and math.isfinite(E))
-                W[_bx(o, ST, s)] = kf if (st < 0.0 and bad) else st
+                W[(o + np.uint64(ST) * UB + s)] = kf if (st < 0.0 and bad) else st
                 mth = th
                 mrt = rt
                 if has_noise:
-                    mth += W[_bx(o, NTH, s)]
-                    mrt += W[_bx(o, NRT, s)]
-                c0 = W[_bx(o, C0, s)]
-                c1 = W[_bx(o, C1, s)]
+                    mth += W[(o + np.uint64(NTH) * UB + s)]
+                    mrt += W[(o + np.uint64(NRT) * UB + s)]
+                c0 = W[(o + np.uint64(C0) * UB + s)]
+                c1 = W[(o + np.uint64(C1) * UB + s)]
                 if split:
                     e, _, absS, kg, z = _vsofc_gain(P, comp, mth, mrt, thmk, thdmk, c0, c1)
-                    W[_bx(o, KG, s)] = kg
-                    W[_bx(o, Z, s)] = z
+                    W[(o + np.uint64(KG) * UB + s)] = kg
+                    W[(o + np.uint64(Z) * UB + s)] = z
                 else:
                     uc, e, _, absS = _control(ctype, swc, comp, P, cp, xc, 0, mth, mrt, rsk,
                                               thmk, thdmk, Tmk, c0, c1, 0)
-                    W[_bx(o, UC, s)] = uc
-                W[_bx(o, EE, s)] = e
-                W[_bx(o, ABSS, s)] = absS
-                W[_bx(o, TH, s)] = th
-                W[_bx(o, EN, s)] = E
+                    W[(o + np.uint64(UC) * UB + s)] = uc
+                W[(o + np.uint64(EE) * UB + s)] = e
+                W[(o + np.uint64(ABSS) * UB + s)] = absS
+                W[(o + np.uint64(TH) * UB + s)] = th
+                W[(o + np.uint64(EN) * UB + s)] = E
             if split:
                 for s_ in range(BLOCK):
                     s = np.uint64(s_)
-                    W[_bx(o, Z, s)] = math.tanh(beta * W[_bx(o, Z, s)])
+                    z = W[(o + np.uint64(Z) * UB + s)]
+                    W[(o + np.uint64(Z) * UB + s)] = math.tanh(beta * z)
             # the law's torque, the actuator, the controller states and the plant step
             for s_ in range(BLOCK):
                 s = np.uint64(s_)
-                c0 = W[_bx(o, C0, s)]
-                c1 = W[_bx(o, C1, s)]
+                c0 = W[(o + np.uint64(C0) * UB + s)]
+                c1 = W[(o + np.uint64(C1) * UB + s)]
                 if split:
-                    uc = _vsofc_torque(P, comp, Tmk, W[_bx(o, KG, s)], W[_bx(o, Z, s)], c1)
+                    uc = _vsofc_torque(P, comp, Tmk, W[(o + np.uint64(KG) * UB + s)], W[(o + np.uint64(Z) * UB + s)], c1)
                 else:
-                    uc = W[_bx(o, UC, s)]
-                Tp = W[_bx(o, TP, s)]
-                T = _actuate(uc, W[_bx(o, UMIN, s)], W[_bx(o, UMAX, s)], Tp, rate_step,
+                    uc = W[(o + np.uint64(UC) * UB + s)]
+                Tp = W[(o + np.uint64(TP) * UB + s)]
+                T = _actuate(uc, W[(o + np.uint64(UMIN) * UB + s)], W[(o + np.uint64(UMAX) * UB + s)], Tp, rate_step,
                              lag_keep)
-                W[_bx(o, TP, s)] = T
+                W[(o + np.uint64(TP) * UB + s)] = T
                 if fused:
-                    a = _metrics_step((W[_bx(o, A0, s)], W[_bx(o, A0 + 1, s)],
-                                       W[_bx(o, A0 + 2, s)], W[_bx(o, A0 + 3, s)],
-                                       W[_bx(o, A0 + 4, s)], W[_bx(o, A0 + 5, s)],
-                                       W[_bx(o, A0 + 6, s)], W[_bx(o, A0 + 7, s)],
-                                       W[_bx(o, A0 + 8, s)]), k, steps, W[_bx(o, TH, s)], T,
-                                      Tp, W[_bx(o, EN, s)], target, band, sg,
-                                      W[_bx(o, HIR, s)], W[_bx(o, LOR, s)], dt, i0)
+                    a = _metrics_step((W[(o + np.uint64(A0) * UB + s)], W[(o + np.uint64(A0 + 1) * UB + s)],
+                                       W[(o + np.uint64(A0 + 2) * UB + s)], W[(o + np.uint64(A0 + 3) * UB + s)],
+                                       W[(o + np.uint64(A0 + 4) * UB + s)], W[(o + np.uint64(A0 + 5) * UB + s)],
+                                       W[(o + np.uint64(A0 + 6) * UB + s)], W[(o + np.uint64(A0 + 7) * UB + s)],
+                                       W[(o + np.uint64(A0 + 8) * UB + s)]), k, steps, W[(o + np.uint64(TH) * UB + s)], T,
+                                      Tp, W[(o + np.uint64(EN) * UB + s)], target, band, sg,
+                                      W[(o + np.uint64(HIR) * UB + s)], W[(o + np.uint64(LOR) * UB + s)], dt, i0)
                     for q in range(9):
-                        W[_bx(o, A0 + q, s)] = a[q]
+                        W[(o + np.uint64(A0 + q) * UB + s)] = a[q]
                 if more:
                     c0, c1 = _update(ctype, P, cp, xc, xn, 0, dt, ew, cw, es, cs, T, uc,
-                                     W[_bx(o, EE, s)], W[_bx(o, ABSS, s)], c0, c1, 0)
-                    W[_bx(o, C0, s)] = c0
-                    W[_bx(o, C1, s)] = c1
-                    u = _plant_input(W[_bx(o, DB0, s)], W[_bx(o, DBA, s)], sk, T,
-                                     W[_bx(o, DI, s)])
+                                     W[(o + np.uint64(EE) * UB + s)], W[(o + np.uint64(ABSS) * UB + s)], c0, c1, 0)
+                    W[(o + np.uint64(C0) * UB + s)] = c0
+                    W[(o + np.uint64(C1) * UB + s)] = c1
+                    u = _plant_input(W[(o + np.uint64(DB0) * UB + s)], W[(o + np.uint64(DBA) * UB + s)], sk, T,
+                                     W[(o + np.uint64(DI) * UB + s)])
                     for b in range(n // 2):
-                        W[_bx(o, 2 * b, s)], W[_bx(o, 2 * b + 1, s)] = _block(
-                            W[_bx(o, PHI + 4 * b, s)], W[_bx(o, PHI + 4 * b + 1, s)],
-                            W[_bx(o, PHI + 4 * b + 2, s)], W[_bx(o, PHI + 4 * b + 3, s)],
-                            W[_bx(o, GAM + 2 * b, s)], W[_bx(o, GAM + 2 * b + 1, s)],
-                            W[_bx(o, 2 * b, s)], W[_bx(o, 2 * b + 1, s)], u)
+                        W[(o + np.uint64(2 * b) * UB + s)], W[(o + np.uint64(2 * b + 1) * UB + s)] = _block(
+                            W[(o + np.uint64(PHI + 4 * b) * UB + s)], W[(o + np.uint64(PHI + 4 * b + 1) * UB + s)],
+                            W[(o + np.uint64(PHI + 4 * b + 2) * UB + s)], W[(o + np.uint64(PHI + 4 * b + 3) * UB + s)],
+                            W[(o + np.uint64(GAM + 2 * b) * UB + s)], W[(o + np.uint64(GAM + 2 * b + 1) * UB + s)],
+                            W[(o + np.uint64(2 * b) * UB + s)], W[(o + np.uint64(2 * b + 1) * UB + s)], u)
             if not fused:
                 for s_ in range(BLOCK):
                     g = bl * BLOCK + s_
                     if g < B:
                         s = np.uint64(s_)
-                        out_th[k, g] = W[_bx(o, TH, s)]
-                        out_T[k, g] = W[_bx(o, TP, s)]
-                        out_E[k, g] = W[_bx(o, EN, s)]
+                        out_th[k, g] = W[(o + np.uint64(TH) * UB + s)]
+                        out_T[k, g] = W[(o + np.uint64(TP) * UB + s)]
+                        out_E[k, g] = W[(o + np.uint64(EN) * UB + s)]
     for g in range(B):
         o = np.uint64((g // BLOCK) * ROWS * BLOCK)
         s = np.uint64(g % BLOCK)
-        status[g] = int(W[_bx(o, ST, s)])
+        status[g] = int(W[(o + np.uint64(ST) * UB + s)])
         if fused:
-            _metrics_row((W[_bx(o, A0, s)], W[_bx(o, A0 + 1, s)], W[_bx(o, A0 + 2, s)],
-                          W[_bx(o, A0 + 3, s)], W[_bx(o, A0 + 4, s)], W[_bx(o, A0 + 5, s)],
-                          W[_bx(o, A0 + 6, s)], W[_bx(o, A0 + 7, s)], W[_bx(o, A0 + 8, s)]),
-                         W[_bx(o, TH, s)], steps + 1, dt, target, mout, g)
+            _metrics_row((W[(o + np.uint64(A0) * UB + s)], W[(o + np.uint64(A0 + 1) * UB + s)], W[(o + np.uint64(A0 + 2) * UB + s)],
+                          W[(o + np.uint64(A0 + 3) * UB + s)], W[(o + np.uint64(A0 + 4) * UB + s)], W[(o + np.uint64(A0 + 5) * UB + s)],
+                          W[(o + np.uint64(A0 + 6) * UB + s)], W[(o + np.uint64(A0 + 7) * UB + s)], W[(o + np.uint64(A0 + 8) * UB + s)]),
+                         W[(o + np.uint64(TH) * UB + s)], steps + 1, dt, target, mout, g)
 
 
 #: controller code -> its block loop (the other laws, and recorded or appendage batches, take
@@ -1242,8 +1238,8 @@ def block_loop(ctype, B, record_xi, plain=True) -> bool:
 
 
 def _block_entry(ctype, consts, args):
-    """The compiled block loop of law ``ctype`` for the constants ``consts`` (n, r0, swc, comp,
-    fused) and the types of ``args``: compiled (or read from the disk cache) on first use, then taken
+    """The compiled block loop of law ``ctype`` for the constants ``consts`` (n, r0, swc) and
+    the types of ``args``: compiled (or read from the disk cache) on first use, then taken
     from a table. (Calling the dispatcher itself with ``literally`` arguments would re-run
     Numba's front end on every call to find them literal, ~25 ms or more.)"""
     sig = tuple(types.literal(v) for v in consts) + tuple(typeof(a) for a in args)
