@@ -25,10 +25,10 @@ REF = ReferenceModel(bandwidth=0.3, damping=1.0)
 
 # the laws and variants the block loop runs that test_engine.py's metrics-only matrix (PID,
 # VSOFC sign and tanh with and without the compensator, against full recording by the phase
-# loop) does not: the saturation law and the super-twisting law (each compiled variant costs
-# seconds of the suite: the saturation law without the compensator is left out, its
-# compensator-free path is the sign and tanh laws'); tanh with the compensator again here with
-# every input varied
+# loop) does not: the saturation law and the super-twisting law (each compiled copy costs
+# seconds of the suite: the saturation law is run with its compensator only, the compensator
+# being a plain argument of the one copy whose off path the matrix's laws take); tanh with the
+# compensator again here with every input varied
 LAWS = {
     **{f"vsofc_{sw}_{'sc' if comp else 'nosc'}": VSOFC(**VS, switching=sw, compensator=comp,
                                                        H=0.1, w0=0.05)
