@@ -29,8 +29,8 @@ from flexslew import _kernels as K
 r = flexslew.simulate(flexslew.FlexibleSpacecraft.paper(), flexslew.VSOFC(), duration=1.0,
                       dt=1e-3, disturbance=flexslew.Disturbance.none())
 print(json.dumps({"file": flexslew.__file__, "max_torque": float(abs(r.torque).max()),
-                  "hits": sum(K._single_vsofc.stats.cache_hits.values()),
-                  "misses": sum(K._single_vsofc.stats.cache_misses.values())}))
+                  "hits": sum(K._single.stats.cache_hits.values()),
+                  "misses": sum(K._single.stats.cache_misses.values())}))
 """
 
 

@@ -9,7 +9,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import literally, njit, objmode, typeof, types
+from numba import njit, objmode, typeof, types
+from numba.core import ir
+from numba.core.compiler import CompilerBase, DefaultPassBuilder
+from numba.core.compiler_machinery import FunctionPass, register_pass
+from numba.core.untyped_passes import IRProcessing
 
 # controller codes
 PID = 0
@@ -461,7 +465,6 @@ def _plant_input(db0, dbamp, sinDB_k, T, d):
 
 # The loops take their arguments grouped in tuples (see closed_loop).
 
-@njit(inline="always")
 def _loop_single(ctype, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status, user,
                  IO, io):
     """The time loop of one recorded run (B == 1): scalar code, stops at divergence.
@@ -542,7 +545,6 @@ def _loop_single(ctype, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, 
                                                 u)
 
 
-@njit(inline="always")
 def _loop_batch(ctype, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
                 status, user, IO, io):
     """The time loop of a batch: outputs and energy in phases over the batch axis, then the
@@ -754,66 +756,71 @@ def closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, xi0,
     inp = (db0, dbamp, dist, noise_th, noise_rt, bool(has_noise))
     outs = (out_th, out_rt, out_Tc, out_T, out_ch, out_E, out_xi)
     if io is None:
-        single_loop, batch_loop = _LAWS[ctype]
         io = no_io(2 * Phi.shape[0], int(steps), B)
-    elif ctype in _LAWS_IO:
-        single_loop, batch_loop = _LAWS_IO[ctype]
-    else:
+    elif ctype not in _LAWS_IO:
         raise ValueError(f"controller code {ctype!r}: no appendage-loop form {sorted(_LAWS_IO)}")
-    extra = ()                    # the built-in laws' loops bind the stand-ins themselves
+    single_loop, batch_loop, law = _single, _batch, 0   # a built-in law: user slot 0
     if ctype == NUMBA:
         if user is None:
             raise ValueError("a Numba law needs user = (output, update), its @njit functions")
-        extra = (tuple(user),)
+        single_loop, batch_loop, law = _single_numba, _batch_numba, tuple(user)
     # (a user's law: Numba types the pair with its first-class function type and warns, once per
     # compile, that the feature is experimental; docs/controllers.md)
     if single:
-        single_loop(sizes, (Phi, Gam, Cth, Crt), xi, ref, cp, hold, act, inp, state, outs,
-                    status, io, *extra)
+        args = (sizes, (Phi, Gam, Cth, Crt), xi, ref, cp, hold, act, inp, state, outs, status)
+        _call(single_loop, ctype, args, law, plain, io)
         energy_series(out_xi, R, r0, out_E, status)
     elif block_loop(ctype, B, record_xi, plain) and out_rt.shape[0] != steps + 1:
         # a metrics-only batch of a built-in law: the block loop (same bits, vectorised)
         swc = int(cp[8]) if ctype == VSOFC else 0
-        comp = int(cp[10] > 0.5) if ctype in (VSOFC, STA) else 0
+        comp = bool(cp[10] > 0.5) if ctype in (VSOFC, STA) else False
         fused = metrics is not None
         mp = (float(metrics[0]), float(metrics[1]), metrics[2]) if fused else (0.0, 0.0,
                                                                                np.empty((1, 1)))
         args = (comp, fused, int(steps), float(dt), (Phi, Gam, Cth, Crt), R, xi, ref, cp, hold,
                 act, inp, state, (out_th, out_T, out_E), status, mp)
         consts = (2 * Phi.shape[0], int(r0), swc)
-        _block_entry(ctype, consts, args)(*consts, *args)
+        _block_entry(ctype, consts, args)(ctype, *consts, *args)
     elif metrics is not None:
         raise ValueError("metrics in the loop: only the block loop's runs (block_loop)")
     else:
-        batch_loop(sizes, r0, (Phi, Gam, Cth, Crt), R, xi, ref, cp, hold, act, inp, state, outs,
-                   bool(record_xi), status, io, *extra)
+        args = (sizes, r0, (Phi, Gam, Cth, Crt), R, xi, ref, cp, hold, act, inp, state, outs,
+                bool(record_xi), status)
+        _call(batch_loop, ctype, args, law, plain, io)
 
 
-@njit(cache=True, nogil=True)
+def _call(loop, ctype, args, law, plain, io):
+    """Run the loop form ``loop`` of law ``ctype`` on ``args``; the law, the user-law slot
+    ``law`` (0 for a built-in law; a user's pair of functions is typed, not literal) and the
+    appendage-loop switch (not ``plain``) compiled in."""
+    full = (ctype,) + args + (law, not plain, io)
+    n = len(full)
+    literal = (0, n - 2) if isinstance(law, tuple) else (0, n - 3, n - 2)
+    _entry(loop, full, literal)(*full)
+
+
 def _prepare(ctype, dt, Q, xi0, cp):
     """The modal state, the energy factor ``R`` (rows ``>= r0``), the filters' hold
-    coefficients and the controller's initial state, for the loops."""
-    n = Q.shape[0]
-    B = Q.shape[2]
+    coefficients and the controller's initial state, for the loops. (Plain Python: a compiled
+    copy cost more at the first run than all its calls.)"""
+    n, B = Q.shape[0], Q.shape[2]
     xi = xi0.copy()
     # Energy E = xi^T Q xi = |R xi|^2 with Q = R^T R (Cholesky; rows of R stay zero along the
     # null directions of Q, the rigid mode, so they are skipped: rows r < r0).
     R = np.zeros((n, n, B))
     for s in range(B):
         _gram_factor(Q[:, :, s], R[:, :, s])
-    r0 = n
-    for r in range(n - 1, -1, -1):
-        for s in range(B):
-            if R[r, r, s] != 0.0:
-                r0 = r
+    used = np.flatnonzero(np.any(np.diagonal(R) != 0.0, axis=0))
+    r0 = int(used[0]) if used.size else n
+    dt = float(dt)
     if ctype == VSOFC:
-        ew, cw = hold_coefficients(cp[1], dt)
-        es, cs = hold_coefficients(cp[11], dt)
-        c0 = cp[12]                    # w(0) = w0
+        ew, cw = hold_coefficients(float(cp[1]), dt)
+        es, cs = hold_coefficients(float(cp[11]), dt)
+        c0 = float(cp[12])             # w(0) = w0
     elif ctype == STA:
         ew = cw = 0.0
-        es, cs = hold_coefficients(cp[11], dt)
-        c0 = cp[12]                    # v(0) = v0
+        es, cs = hold_coefficients(float(cp[11]), dt)
+        c0 = float(cp[12])             # v(0) = v0
     else:
         ew = cw = es = cs = c0 = 0.0   # the PID's integral starts at 0
     c1 = 0.0                           # gamma(0) = 0
@@ -822,155 +829,78 @@ def _prepare(ctype, dt, Q, xi0, cp):
     xc = np.zeros((nc, B))
     if ctype == NUMBA:     # x(0) after the parameters; 7 rows for the signals and channel 2
         o = LTI_HEAD + int(cp[1])
-        for i in range(int(cp[0])):
-            for s in range(B):
-                xc[i, s] = cp[o + i]
+        xc[:int(cp[0]), :] = cp[o:o + int(cp[0]), None]
     xn = np.zeros(nc)
     return xi, R, r0, (ew, cw, es, cs), (c0, c1, xc, xn)
 
 
-# --- user laws compiled with Numba (controllers/numba_law.py) -------------------------------------
-# The user's loops take the user's two functions as an argument (a tuple of dispatchers): Numba
-# compiles one specialisation of the loop per pair of functions (the built-in loops pass 0 there;
-# the branch that would call it is compiled away). They are NOT cached on disk (cache=False):
-# the disk cache keys on this file and the argument types, and a user's function edited in
-# another file would be served stale (the in-process cache keys on the dispatcher object itself,
-# which is exact).
-@njit(nogil=True)
-def _single_numba(sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status, io, user):
-    _loop_single(NUMBA, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status, user,
-                 False, io)
+# --- the compiled loops: one dispatcher per loop form, one compiled copy per law ------------
+# Each loop form is one Python function compiled by one dispatcher. The law (``ctype``), the
+# user-law slot (``user``: 0 for a built-in law) and the appendage-loop switch (``IO``) are
+# *literal* arguments: Numba compiles one copy per combination used, with the other laws'
+# branches pruned before typing, so a law is compiled the first time it runs and only then.
+# (The loops used to be inlined into one wrapper per law; the inliner deep-copies the whole
+# loop's IR, which was half of a law's compile time: issue 13, "cold start".)
+# A user's Numba law is compiled by a second dispatcher of the same functions that is NOT
+# cached on disk: the disk cache keys on this file and the argument types, and a user's
+# function edited in another file would be served stale (the in-process table keys on the
+# dispatcher object itself, which is exact).
+@register_pass(mutates_CFG=False, analysis_only=False)
+class _BindLiterals(FunctionPass):
+    """Each argument typed as a literal becomes that constant in the function's IR, before
+    Numba's dead-branch pruning: the branches of the other laws (``if ctype == PID``, in the
+    inlined formulas too) are then removed before typing, as for a constant written in the
+    code. (Numba's pruning compares a literal argument by its type only, not its value.)"""
+    _name = "flexslew_bind_literals"
+
+    def __init__(self):
+        FunctionPass.__init__(self)
+
+    def run_pass(self, state):
+        changed = False
+        for block in state.func_ir.blocks.values():
+            for stmt in block.body:
+                if isinstance(stmt, ir.Assign) and isinstance(stmt.value, ir.Arg):
+                    ty = state.args[stmt.value.index]
+                    if isinstance(ty, types.Literal):
+                        stmt.value = ir.Const(ty.literal_value, stmt.value.loc)
+                        changed = True
+        return changed
 
 
-@njit(nogil=True)
-def _batch_numba(sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
-                 status, io, user):
-    _loop_batch(NUMBA, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
-                status, user, False, io)
+class _LiteralCompiler(CompilerBase):
+    """Numba's nopython pipeline with :class:`_BindLiterals` after the IR is built."""
+
+    def define_pipelines(self):
+        pm = DefaultPassBuilder.define_nopython_pipeline(self.state)
+        pm.add_pass_after(_BindLiterals, IRProcessing)
+        pm.finalize()
+        return [pm]
 
 
-# --- one compiled copy of the loops per law: the only per-law lines of the engine -------------
-@njit(cache=True, nogil=True)
-def _single_pid(sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status, io):
-    _loop_single(PID, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status,
-                 0, False, io)
+_single = njit(cache=True, nogil=True, pipeline_class=_LiteralCompiler)(_loop_single)
+_batch = njit(cache=True, nogil=True, pipeline_class=_LiteralCompiler)(_loop_batch)
+_single_numba = njit(nogil=True, pipeline_class=_LiteralCompiler)(_loop_single)
+_batch_numba = njit(nogil=True, pipeline_class=_LiteralCompiler)(_loop_batch)
+
+#: the laws of the compiled loops; those with an appendage-loop form (flexslew.active)
+_LAWS = frozenset({PID, VSOFC, LTI, PYTHON, STA, NUMBA})
+_LAWS_IO = frozenset({PID, VSOFC, STA, LTI})
+_ENTRIES: dict = {}
 
 
-@njit(cache=True, nogil=True)
-def _batch_pid(sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
-              status, io):
-    _loop_batch(PID, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
-                status, 0, False, io)
-
-
-@njit(cache=True, nogil=True)
-def _single_vsofc(sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status, io):
-    _loop_single(VSOFC, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status,
-                 0, False, io)
-
-
-@njit(cache=True, nogil=True)
-def _batch_vsofc(sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
-                status, io):
-    _loop_batch(VSOFC, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
-                status, 0, False, io)
-
-
-@njit(cache=True, nogil=True)
-def _single_lti(sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status, io):
-    _loop_single(LTI, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status,
-                 0, False, io)
-
-
-@njit(cache=True, nogil=True)
-def _batch_lti(sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
-              status, io):
-    _loop_batch(LTI, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
-                status, 0, False, io)
-
-
-@njit(cache=True, nogil=True)
-def _single_python(sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status, io):
-    _loop_single(PYTHON, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status,
-                 0, False, io)
-
-
-@njit(cache=True, nogil=True)
-def _batch_python(sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
-                  status, io):
-    _loop_batch(PYTHON, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs,
-                record_xi, status, 0, False, io)
-
-
-@njit(cache=True, nogil=True)
-def _single_sta(sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status, io):
-    _loop_single(STA, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status,
-                 0, False, io)
-
-
-@njit(cache=True, nogil=True)
-def _batch_sta(sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
-               status, io):
-    _loop_batch(STA, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
-                status, 0, False, io)
-
-
-# --- the same loops with the appendage loop (flexslew.active): compiled when first used --------
-@njit(cache=True, nogil=True)
-def _single_pid_io(sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status, io):
-    _loop_single(PID, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status, 0, True,
-                 io)
-
-
-@njit(cache=True, nogil=True)
-def _batch_pid_io(sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
-                  status, io):
-    _loop_batch(PID, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
-                status, 0, True, io)
-
-
-@njit(cache=True, nogil=True)
-def _single_vsofc_io(sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status, io):
-    _loop_single(VSOFC, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status, 0, True,
-                 io)
-
-
-@njit(cache=True, nogil=True)
-def _batch_vsofc_io(sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
-                    status, io):
-    _loop_batch(VSOFC, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
-                status, 0, True, io)
-
-
-@njit(cache=True, nogil=True)
-def _single_sta_io(sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status, io):
-    _loop_single(STA, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status, 0, True,
-                 io)
-
-
-@njit(cache=True, nogil=True)
-def _batch_sta_io(sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
-                  status, io):
-    _loop_batch(STA, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
-                status, 0, True, io)
-
-
-@njit(cache=True, nogil=True)
-def _single_lti_io(sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status, io):
-    _loop_single(LTI, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, status, 0, True,
-                 io)
-
-
-@njit(cache=True, nogil=True)
-def _batch_lti_io(sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
-                  status, io):
-    _loop_batch(LTI, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
-                status, 0, True, io)
-
-
-#: controller code -> its loops with the appendage loop (flexslew.active)
-_LAWS_IO = {PID: (_single_pid_io, _batch_pid_io), VSOFC: (_single_vsofc_io, _batch_vsofc_io),
-            STA: (_single_sta_io, _batch_sta_io), LTI: (_single_lti_io, _batch_lti_io)}
+def _entry(disp, args, literal):
+    """The compiled copy of ``disp`` for ``args``, the arguments at the positions ``literal``
+    typed as literals (their values compiled in) and the others by their types: compiled (or
+    read from the disk cache) on first use, then taken from a table. (Calling a dispatcher
+    with ``literally`` arguments would re-run Numba's front end on every call to find them
+    literal: ~25 ms or more, measured.)"""
+    sig = tuple(types.literal(a) if i in literal else typeof(a) for i, a in enumerate(args))
+    key = (disp, sig)
+    entry = _ENTRIES.get(key)
+    if entry is None:
+        entry = _ENTRIES[key] = disp.compile(sig)
+    return entry
 
 
 def no_io(n: int, steps: int, B: int):
@@ -978,12 +908,6 @@ def no_io(n: int, steps: int, B: int):
     with ``IO = False`` skip it); the arrays' types are the real ones'."""
     z1, z2, z3 = np.zeros(0), np.zeros((0, 0)), np.zeros((0, 0, 0))
     return (z3, z3, z3, False, z2, z2, z2, z2, z1, z1, z2, z1, z1, z2, z3, z3)
-
-
-#: controller code -> its compiled loops (single run, batch)
-_LAWS = {PID: (_single_pid, _batch_pid), VSOFC: (_single_vsofc, _batch_vsofc),
-         LTI: (_single_lti, _batch_lti), PYTHON: (_single_python, _batch_python),
-         STA: (_single_sta, _batch_sta), NUMBA: (_single_numba, _batch_numba)}
 
 
 # --- the block loop: a batch in blocks of BLOCK samples, each step vectorised over a block ----
@@ -1025,39 +949,6 @@ def _block_rows(n, r0):
             C0 + 16, C0 + 17, C0 + 18, C0 + 27, C0 + 28, C0 + 29)
 
 
-@njit(cache=True, nogil=True)
-def _block_pid(n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp, hold, act, inp,
-               state, outs, status, mp):
-    """The batch time loop in blocks of the PID: theta, T and E recorded into ``outs``, or,
-    ``fused``, the metrics accumulated as it runs into ``mp = (target, residual_after, out)``
-    (nothing recorded); ``n, r0`` and (VSOFC) ``swc`` are compiled in as constants, as in the
-    two below (``comp`` and ``fused`` are not: selects, not calls; fewer copies to compile)."""
-    literally(n)
-    literally(r0)
-    _loop_block(PID, n, r0, SW_SIGN, False, fused, steps, dt, plant, R, xi, ref, cp, hold,
-                act, inp, state, outs, status, mp)
-
-
-@njit(cache=True, nogil=True)
-def _block_vsofc(n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp, hold, act, inp,
-                 state, outs, status, mp):
-    literally(n)
-    literally(r0)
-    literally(swc)
-    _loop_block(VSOFC, n, r0, swc, comp == 1, fused, steps, dt, plant, R, xi, ref, cp,
-                hold, act, inp, state, outs, status, mp)
-
-
-@njit(cache=True, nogil=True)
-def _block_sta(n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp, hold, act, inp,
-               state, outs, status, mp):
-    literally(n)
-    literally(r0)
-    _loop_block(STA, n, r0, SW_SIGN, comp == 1, fused, steps, dt, plant, R, xi, ref, cp,
-                hold, act, inp, state, outs, status, mp)
-
-
-@njit(inline="always")
 def _loop_block(ctype, n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp, hold, act,
                 inp, state, outs, status, mp):
     Phi, Gam, Cth, Crt = plant
@@ -1223,10 +1114,10 @@ def _loop_block(ctype, n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp
                          W[(o + np.uint64(TH) * UB + s)], steps + 1, dt, target, mout, g)
 
 
-#: controller code -> its block loop (the other laws, and recorded or appendage batches, take
-#: _loop_batch)
-_BLOCK_LAWS = {PID: _block_pid, VSOFC: _block_vsofc, STA: _block_sta}
-_BLOCK_ENTRIES: dict = {}
+#: the block loop's dispatcher, and the laws it runs (the other laws, and recorded or appendage
+#: batches, take _loop_batch)
+_block_c = njit(cache=True, nogil=True, pipeline_class=_LiteralCompiler)(_loop_block)
+_BLOCK_LAWS = frozenset({PID, VSOFC, STA})
 
 
 def block_loop(ctype, B, record_xi, plain=True) -> bool:
@@ -1238,16 +1129,12 @@ def block_loop(ctype, B, record_xi, plain=True) -> bool:
 
 
 def _block_entry(ctype, consts, args):
-    """The compiled block loop of law ``ctype`` for the constants ``consts`` (n, r0, swc) and
-    the types of ``args``: compiled (or read from the disk cache) on first use, then taken
-    from a table. (Calling the dispatcher itself with ``literally`` arguments would re-run
-    Numba's front end on every call to find them literal, ~25 ms or more.)"""
-    sig = tuple(types.literal(v) for v in consts) + tuple(typeof(a) for a in args)
-    key = (ctype, sig)
-    entry = _BLOCK_ENTRIES.get(key)
-    if entry is None:
-        entry = _BLOCK_ENTRIES[key] = _BLOCK_LAWS[ctype].compile(sig)
-    return entry
+    """The compiled block loop of law ``ctype`` for the constants ``consts`` (n, r0, swc: the
+    state size, the energy's first row and the VSOFC's switching function; one copy per
+    combination) and the types of ``args`` (the compensator and the in-loop metrics are plain
+    arguments: selects, not calls; fewer copies to compile)."""
+    full = (ctype,) + tuple(consts) + tuple(args)
+    return _entry(_block_c, full, range(len(consts) + 1))
 
 
 def metrics_kernel(th, T, E, col, dt, target, umin, umax, residual_after, out):
