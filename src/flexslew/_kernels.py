@@ -13,6 +13,7 @@ from numba import njit, objmode, typeof, types
 from numba.core import ir
 from numba.core.compiler import CompilerBase, DefaultPassBuilder
 from numba.core.compiler_machinery import FunctionPass, register_pass
+from numba.core.ir_utils import build_definitions
 from numba.core.untyped_passes import IRProcessing
 
 # controller codes
@@ -865,6 +866,8 @@ class _BindLiterals(FunctionPass):
                     if isinstance(ty, types.Literal):
                         stmt.value = ir.Const(ty.literal_value, stmt.value.loc)
                         changed = True
+        if changed:                    # the pruning reads the definitions table
+            state.func_ir._definitions = build_definitions(state.func_ir.blocks)
         return changed
 
 
