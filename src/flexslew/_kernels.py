@@ -739,11 +739,10 @@ def closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, xi0,
     arithmetic is the same, in the same order, in all three forms, so a batch member equals its
     single run bit for bit.
 
-    The one dispatch on the controller code: each law has its own compiled copy of each loop
-    form (``_single_pid``, ``_batch_pid``, ...), in which the code is a constant and the other
-    laws' branches are compiled away; a law is compiled the first time it runs. The compiled
-    loops take their arguments grouped in tuples (a call of more than 30 arguments is compiled
-    by Python as ``f(*args)``, which Numba cannot inline).
+    The one dispatch on the controller code: each loop form has one compiled copy per law
+    (:func:`_call`, :func:`_entry`: the code a literal argument, bound as a constant before
+    Numba prunes the other laws' branches, :class:`_BindLiterals`); a law is compiled the first
+    time it runs. The compiled loops take their arguments grouped in tuples.
     """
     if ctype not in _LAWS:
         raise ValueError(f"controller code {ctype!r}: not a kernel law {sorted(_LAWS)}")
