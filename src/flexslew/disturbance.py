@@ -103,14 +103,12 @@ class Disturbance:
             if abs(per * dt - hold) > 1e-9 * max(hold, dt):
                 raise SimulationError(f"disturbance hold = {hold}: must be a multiple of "
                                       f"dt = {dt}")
+        from ._draws import gaussian_fill     # NumPy's draws, compiled (the same stream)
         if per == 1:
-            rng.standard_normal(out=res)
-            with np.errstate(over="ignore"):
-                res *= self.amplitude
+            gaussian_fill(rng, res, self.amplitude)
         else:
             n = -(-steps // per)
-            with np.errstate(over="ignore"):
-                draws = rng.standard_normal(n) * self.amplitude
+            draws = gaussian_fill(rng, np.empty(n), self.amplitude)
             res[:] = np.repeat(draws, per)[:steps]
         if not np.all(np.isfinite(res)):
             raise SimulationError(f"disturbance amplitude = {self.amplitude} N m: amplitude * "

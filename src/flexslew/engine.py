@@ -433,13 +433,14 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
     noise_th = np.zeros(nshape)
     noise_rt = np.zeros(nshape)
     rngs = []
+    from ._draws import gaussian_fill
     for j, s in enumerate(samples):
         rng = np.random.default_rng(s.seed)
         rngs.append(rng)
         s.disturbance.sequence(steps + 1, dt, rng, out=rows[j])
         if has_noise and s.sensors.noisy:
-            noise_th[j] = s.sensors.theta_noise * rng.standard_normal(steps + 1)
-            noise_rt[j] = s.sensors.rate_noise * rng.standard_normal(steps + 1)
+            gaussian_fill(rng, noise_th[j], s.sensors.theta_noise)   # NumPy's draws, compiled
+            gaussian_fill(rng, noise_rt[j], s.sensors.rate_noise)
     # the kernel reads time-major (steps + 1, B) arrays: one transposed copy each
     dist = np.ascontiguousarray(rows.T)
     noise_th = np.ascontiguousarray(noise_th.T)
