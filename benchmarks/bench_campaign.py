@@ -93,6 +93,8 @@ def _chunk_breakdown(cases, names, values, seeds, C, repeat=3) -> dict:
     targets = [(runner, "apply_values", "apply_values"),
                (Uncertainty, "true_plant", "true_plant"),
                (engine, "cached_modal_zoh", "zoh"),
+               # a batch's ZOHs computed together (issue 13; absent in older trees)
+               (engine, "cached_zoh_stack", "zoh"),
                (Disturbance, "sequence", "disturbance_draws"),
                (_kernels, "closed_loop", "compiled_loop"),
                (_kernels, "metrics_kernel", "metrics_kernel"),

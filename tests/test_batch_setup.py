@@ -53,3 +53,180 @@ def test_disturbance_sequence_unchanged(hold):
     else:
         want = np.repeat(rng.standard_normal(-(-steps // per)) * 0.1, per)[:steps]
     assert got.tobytes() == want.tobytes()
+
+
+# --- the stacked exact ZOH (discretise.zoh_stack) against the per-plant path it replaced ----
+
+from scipy.linalg import eig, eigh
+
+from flexslew import FlexibleSpacecraft, SimulationError
+from flexslew.discretise import ModalZOH, _block_zoh, _check_nyquist, modal_zoh, zoh_stack
+
+
+def _reference_modal_zoh(plant: FlexibleSpacecraft, dt: float, forces=None):
+    """The ZOH as discretise._modal_zoh computed it per plant before issue 13's stack (kept
+    verbatim: the unchanged path the stacked one must equal bit for bit)."""
+    n1 = plant.n_modes + 1
+    N = plant.n_modes
+    M, C, K, b = plant.M, plant.C, plant.K, plant.b
+    lam, V = eigh(K, M)
+    order = np.argsort(lam)
+    V = V[:, order]
+    V[:, 0] = 0.0
+    V[0, 0] = 1.0 / np.sqrt(plant.J)       # exact rigid mode: theta = 1/sqrt(J), q = 0
+    Lam = np.diag(V.T @ K @ V)[1:]
+    _check_nyquist(np.sqrt(np.clip(Lam, 0.0, None)), dt)   # the unconstrained frequencies
+    Ve = V[:, 1:]
+    Ce = Ve.T @ C @ Ve
+    be = Ve.T @ b
+    b0 = V[:, 0] @ b
+    nb = N + 1
+    Phi = np.zeros((nb, 4))
+    Gam = np.zeros(2 * nb)
+    T = np.zeros((2 * n1, 2 * nb))
+    # rigid block: eta0'' = b0 u
+    Phi[0] = [1.0, dt, 0.0, 1.0]
+    Gam[0:2] = [b0 * dt * dt / 2.0, b0 * dt]
+    m = 0 if forces is None else forces.shape[1]
+    Gx = np.zeros((2 * nb, m))
+    for a in range(m):                    # each extra input: the same formulas as b's
+        f0 = V[:, 0] @ forces[:, a]
+        Gx[0:2, a] = [f0 * dt * dt / 2.0, f0 * dt]
+    T[:n1, 0] = V[:, 0]
+    T[n1:, 1] = V[:, 0]
+    if N:
+        Ae = np.zeros((2 * N, 2 * N))
+        Ae[:N, N:] = np.eye(N)
+        Ae[N:, :N] = -np.diag(Lam)
+        Ae[N:, N:] = -Ce
+        Be = np.concatenate([np.zeros(N), be])
+        ev, W = eig(Ae)
+        pos = np.flatnonzero(ev.imag > 0)
+        if pos.size != N:
+            raise SimulationError("the plant has an overdamped elastic mode: flexslew needs "
+                                  "underdamped modes (damping < 1 in every mode)")
+        pos = pos[np.argsort(ev[pos].imag)]
+        Te = np.zeros((2 * N, 2 * N))
+        for j, p in enumerate(pos):
+            wv = W[:, p]
+            wv = wv / wv[np.argmax(np.abs(wv))]      # fix the complex phase for a tidy basis
+            Te[:, 2 * j] = wv.real
+            Te[:, 2 * j + 1] = wv.imag
+        g = np.linalg.solve(Te, Be)
+        for j, p in enumerate(pos):
+            Phi[j + 1], Gam[2 + 2 * j:4 + 2 * j] = _block_zoh(ev[p].real, ev[p].imag,
+                                                             g[2 * j:2 * j + 2], dt)
+        for a in range(m):
+            gx = np.linalg.solve(Te, np.concatenate([np.zeros(N), Ve.T @ forces[:, a]]))
+            for j, p in enumerate(pos):
+                Gx[2 + 2 * j:4 + 2 * j, a] = _block_zoh(ev[p].real, ev[p].imag,
+                                                        gx[2 * j:2 * j + 2], dt)[1]
+        T[:n1, 2:] = Ve @ Te[:N, :]
+        T[n1:, 2:] = Ve @ Te[N:, :]
+    Cth = T[0].copy()
+    Crt = T[n1].copy()
+    Tq, Tqd = T[1:n1], T[n1 + 1:]
+    Q = Tqd.T @ Tqd + Tq.T @ plant.K_qq @ Tq
+    Q = 0.5 * (Q + Q.T)
+    z = ModalZOH(dt=dt, Phi=Phi, Gam=Gam, T=T, Cth=Cth, Crt=Crt, Q=Q)
+    return z if forces is None else (z, Gx)
+
+
+
+def _same(a, b):
+    return a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+def _assert_zoh_equal(z, r):
+    for f in ("Phi", "Gam", "T", "Cth", "Crt", "Q"):
+        assert _same(getattr(z, f), getattr(r, f)), f
+
+
+def _stack(plants, dt, forces=None, strided=False):
+    M = np.stack([p.M for p in plants])
+    C = np.stack([p.C for p in plants])
+    K = np.stack([p.K for p in plants])
+    Kqq = np.stack([p.K_qq for p in plants])
+    J = np.array([p.J for p in plants])
+    if strided:       # every other slice of a stack twice as long: non-contiguous inputs
+        M, C, K, Kqq = (np.repeat(a, 2, axis=0)[::2] for a in (M, C, K, Kqq))
+        J = np.repeat(J, 2)[::2]
+    return zoh_stack(M, C, K, Kqq, J, dt, forces)
+
+
+def _random_plants(seed, B, n=5, nominal=None):
+    rng = np.random.default_rng(seed)
+    P = FlexibleSpacecraft.paper(n) if nominal is None else nominal
+    return [P.perturbed(frequency_scale=1 + 0.1 * rng.standard_normal(P.n_modes),
+                        damping=P.damping * (0.2 + 2 * rng.random(P.n_modes)),
+                        J_scale=1 + 0.05 * rng.standard_normal(),
+                        coupling_scale=1 + 0.1 * rng.standard_normal(P.n_modes))
+            for _ in range(B)]
+
+
+PLANTS = {
+    "paper5": FlexibleSpacecraft.paper(),
+    "paper1": FlexibleSpacecraft.paper(1),
+    "undamped": FlexibleSpacecraft(10.0, [1.2, 0.4], [2.0, 9.0], 0.0),
+    "heavily_damped": FlexibleSpacecraft(5.0, [0.9], [4.0], 0.6),
+    "zero_coupling": FlexibleSpacecraft(10.0, [1.2, 0.0], [2.0, 9.0], 0.01),
+    "rigid": FlexibleSpacecraft(10.0, []),
+    "matrices": FlexibleSpacecraft(8.0, [1.0, 0.3], M_qq=[[1.0, 0.1], [0.1, 1.0]],
+                                   C_qq=[[0.02, 0.0], [0.0, 0.05]],
+                                   K_qq=[[10.0, 1.0], [1.0, 80.0]]),
+}
+
+
+@pytest.mark.parametrize("name", PLANTS)
+@pytest.mark.parametrize("dt", [1e-3, 7e-3, 1e-7])
+def test_modal_zoh_equals_the_per_plant_path(name, dt):
+    """modal_zoh (now a stack of one) = the unchanged per-plant code, bit for bit (dt = 1e-7:
+    |lambda dt| below SERIES_BELOW, the series branch of _block_zoh)."""
+    p = PLANTS[name]
+    _assert_zoh_equal(modal_zoh(p, dt), _reference_modal_zoh(p, dt))
+
+
+@pytest.mark.parametrize("B", [1, 7, 32])
+@pytest.mark.parametrize("strided", [False, True])
+def test_stack_rows_equal_the_per_plant_path(B, strided):
+    plants = _random_plants(B, B)
+    st = _stack(plants, 1e-3, strided=strided)
+    for j, p in enumerate(plants):
+        r = _reference_modal_zoh(p, 1e-3)
+        for f in ("Phi", "Gam", "T", "Cth", "Crt", "Q"):
+            assert _same(st[f][j], getattr(r, f)), (j, f)
+
+
+def test_stack_with_input_forces():
+    """The extra input columns (active damping's patches) as the per-plant path gives them."""
+    plants = _random_plants(3, 5)
+    F = np.random.default_rng(0).standard_normal((6, 3))
+    F[0] = 0.0
+    st = _stack(plants, 1e-3, forces=F)
+    for j, p in enumerate(plants):
+        _, Gx = _reference_modal_zoh(p, 1e-3, F)
+        assert _same(st["Gx"][j], Gx)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2 ** 32 - 1), n=st.integers(1, 5),
+       dt=st.sampled_from([1e-3, 2e-3, 1e-4, 5e-3]))
+def test_stack_equals_per_plant_path_over_plants(seed, n, dt):
+    plants = _random_plants(seed, 4, n)
+    st = _stack(plants, dt)
+    for j, p in enumerate(plants):
+        r = _reference_modal_zoh(p, dt)
+        for f in ("Phi", "Gam", "T", "Cth", "Crt", "Q"):
+            assert _same(st[f][j], getattr(r, f)), (j, f)
+
+
+def test_stack_errors_as_the_per_plant_path():
+    """Nyquist and overdamped plants: the same SimulationError text."""
+    for p, dt in ((FlexibleSpacecraft.paper(), 0.05),
+                  (FlexibleSpacecraft(5.0, [0.9], M_qq=[[1.0]], C_qq=[[10.0]], K_qq=[[4.0]]),
+                   1e-3)):
+        with pytest.raises(SimulationError) as want:
+            _reference_modal_zoh(p, dt)
+        with pytest.raises(SimulationError) as got:
+            modal_zoh(p, dt)
+        assert str(got.value) == str(want.value)

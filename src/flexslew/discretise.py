@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import eig, eigh, expm
+from scipy.linalg import expm
 
 from ._cache import LRU, frozen, plant_key
 from ._validate import as_float
@@ -106,6 +106,47 @@ def cached_modal_zoh(plant: FlexibleSpacecraft, dt: float) -> ModalZOH:
     return _ZOH_CACHE.get(key, make)
 
 
+def cached_zoh_stack(plants, dt: float) -> list:
+    """:func:`cached_modal_zoh` of each plant of a batch (same mode count), the misses computed
+    together (:func:`zoh_stack`: the same values bit for bit); equal plants are computed once.
+    A batch the stack refuses (a plant whose ZOH fails) is done plant by plant, in order, so
+    that the error is the one :func:`cached_modal_zoh` raises for the first failing plant."""
+    keys = [plant_key(p) if isinstance(p, FlexibleSpacecraft) else None for p in plants]
+    dtb = np.float64(dt).tobytes()
+    keys = [None if k is None else (k, dtb) for k in keys]
+    out = [None] * len(plants)
+    todo: dict = {}                  # key (or the index, uncacheable) -> the indices it serves
+    for j, k in enumerate(keys):
+        if k is not None and k in _ZOH_CACHE._d:
+            out[j] = cached_modal_zoh(plants[j], dt)
+        else:
+            todo.setdefault(j if k is None else k, []).append(j)
+    if not todo:
+        return out
+    first = [js[0] for js in todo.values()]
+    ps = [plants[j] for j in first]
+    try:
+        with np.errstate(all="ignore"):
+            st = zoh_stack(np.stack([p.M for p in ps]), np.stack([p.C for p in ps]),
+                           np.stack([p.K for p in ps]), np.stack([p.K_qq for p in ps]),
+                           np.array([p.J for p in ps]), dt)
+        ok = all(np.all(np.isfinite(st[f])) for f in ("Phi", "Gam", "T", "Q"))
+    except (np.linalg.LinAlgError, ValueError):
+        ok = False
+    if not ok:
+        return [cached_modal_zoh(p, dt) for p in plants]
+    for i, js in enumerate(todo.values()):
+        z = ModalZOH(dt=float(dt), Phi=st["Phi"][i], Gam=st["Gam"][i], T=st["T"][i],
+                     Cth=st["Cth"][i], Crt=st["Crt"][i], Q=st["Q"][i])
+        for a in (z.Phi, z.Gam, z.T, z.Cth, z.Crt, z.Q):
+            frozen(a)
+        k = keys[js[0]]
+        z = z if k is None else _ZOH_CACHE.get(k, lambda z=z: z)
+        for j in js:
+            out[j] = z
+    return out
+
+
 def input_columns(plant: FlexibleSpacecraft, dt: float, forces) -> np.ndarray:
     """The exact ZOH input columns ``(2 nb, m)`` of extra inputs, in the modal coordinates
     ``xi`` of :func:`modal_zoh` (the same decomposition, the same block formula).
@@ -127,71 +168,178 @@ def input_columns(plant: FlexibleSpacecraft, dt: float, forces) -> np.ndarray:
 
 def _modal_zoh(plant: FlexibleSpacecraft, dt: float, forces=None):
     """The sampled plant (``ModalZOH``); with ``forces`` ``(n1, m)`` also the extra input
-    columns ``(2 nb, m)``, as ``(zoh, columns)``."""
-    n1 = plant.n_modes + 1
-    N = plant.n_modes
-    M, C, K, b = plant.M, plant.C, plant.K, plant.b
-    lam, V = eigh(K, M)
-    order = np.argsort(lam)
-    V = V[:, order]
-    V[:, 0] = 0.0
-    V[0, 0] = 1.0 / np.sqrt(plant.J)       # exact rigid mode: theta = 1/sqrt(J), q = 0
-    Lam = np.diag(V.T @ K @ V)[1:]
-    _check_nyquist(np.sqrt(np.clip(Lam, 0.0, None)), dt)   # the unconstrained frequencies
-    Ve = V[:, 1:]
-    Ce = Ve.T @ C @ Ve
-    be = Ve.T @ b
-    b0 = V[:, 0] @ b
+    columns ``(2 nb, m)``, as ``(zoh, columns)``. A stack of one (:func:`zoh_stack`)."""
+    st = zoh_stack(plant.M[None], plant.C[None], plant.K[None], plant.K_qq[None],
+                   np.array([plant.J]), dt, forces)
+    z = ModalZOH(dt=dt, Phi=st["Phi"][0], Gam=st["Gam"][0], T=st["T"][0], Cth=st["Cth"][0],
+                 Crt=st["Crt"][0], Q=st["Q"][0])
+    return z if forces is None else (z, st["Gx"][0])
+
+
+_LAPACK: dict = {}
+
+
+def _lapack(name):
+    """SciPy's LAPACK wrapper ``d<name>`` (float64), looked up once."""
+    f = _LAPACK.get(name)
+    if f is None:
+        from scipy.linalg import get_lapack_funcs
+        f = _LAPACK[name] = get_lapack_funcs(name, (np.zeros((1, 1)),))
+    return f
+
+
+def _eigh_pencil(K: np.ndarray, M: np.ndarray):
+    """``scipy.linalg.eigh(K, M)``: the same LAPACK call (``dsygvd``, lower, vectors) with
+    the same checks (ValueError for a non-finite input, LinAlgError when it fails)."""
+    if not (np.isfinite(K).all() and np.isfinite(M).all()):
+        raise ValueError("array must not contain infs or NaNs")
+    w, v, info = _lapack("sygvd")(K, M, uplo="L", jobz="V", itype=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"eigh (sygvd) failed, info = {info}")
+    return w, v
+
+
+def _eig_real(A: np.ndarray):
+    """``(wr, wi, vr)`` of ``scipy.linalg.eig(A)``'s LAPACK call (``dgeev``, right vectors,
+    SciPy's workspace size): ``w = wr + i wi``; for ``wi[p] > 0`` the vector of ``w[p]`` is
+    ``vr[:, p] + i vr[:, p + 1]``."""
+    if not np.isfinite(A).all():
+        raise ValueError("array must not contain infs or NaNs")
+    n = A.shape[0]
+    lw = _LAPACK.get(("geev_lwork", n))
+    if lw is None:
+        from scipy.linalg.lapack import _compute_lwork
+        lw = _LAPACK[("geev_lwork", n)] = _compute_lwork(_lapack("geev_lwork"), n,
+                                                         compute_vl=False, compute_vr=True)
+    wr, wi, _, vr, info = _lapack("geev")(A, lwork=lw, compute_vl=0, compute_vr=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"eig (geev) failed, info = {info}")
+    return wr, wi, vr
+
+
+def zoh_stack(M, C, K, K_qq, J, dt: float, forces=None) -> dict:
+    """Exact ZOH of a stack of ``B`` plants (same mode count) in modal form (module docstring).
+
+    ``M, C, K`` ``(B, n1, n1)`` (Eq. 3), ``K_qq`` ``(B, N, N)``, ``J`` ``(B,)``; the input is
+    the hub torque (``b = e_0``). Returns ``Phi (B, nb, 4)``, ``Gam``, ``Cth``, ``Crt``
+    ``(B, 2 nb)``, ``T (B, 2 n1, 2 nb)``, ``Q (B, 2 nb, 2 nb)`` and, with ``forces``
+    ``(n1, m)``, ``Gx (B, 2 nb, m)``. Each plant's LAPACK and BLAS calls are the ones of a
+    stack of one, on the same matrices; the elementwise block formulas (:func:`_block_zoh`)
+    run over the whole stack. Raises as :func:`modal_zoh`'s inner step does (the first plant
+    that fails).
+    """
+    B, n1, _ = M.shape
+    N = n1 - 1
     nb = N + 1
-    Phi = np.zeros((nb, 4))
-    Gam = np.zeros(2 * nb)
-    T = np.zeros((2 * n1, 2 * nb))
+    b = np.zeros(n1)
+    b[0] = 1.0
+    # each V[j] Fortran-ordered, as LAPACK returns it and as the column permutation keeps it
+    # (the BLAS products below see the per-plant path's layout: their rounding depends on it)
+    V = np.empty((B, n1, n1)).transpose(0, 2, 1)
+    lam = np.empty((B, n1))
+    for j in range(B):
+        lam[j], V[j] = _eigh_pencil(K[j], M[j])
+    V[...] = np.take_along_axis(V, np.argsort(lam, axis=1)[:, None, :], axis=2)
+    V[:, :, 0] = 0.0
+    V[:, 0, 0] = [1.0 / np.sqrt(x) for x in J]   # exact rigid mode: theta = 1/sqrt(J), q = 0
+    VT = V.transpose(0, 2, 1)
+    Lam = np.diagonal(VT @ K @ V, axis1=1, axis2=2)[:, 1:]
+    for j in range(B):
+        _check_nyquist(np.sqrt(np.clip(Lam[j], 0.0, None)), dt)   # the unconstrained frequencies
+    Ve = V[:, :, 1:]
+    VeT = Ve.transpose(0, 2, 1)
+    b0 = np.array([V[j, :, 0] @ b for j in range(B)])
+    Phi = np.zeros((B, nb, 4))
+    Gam = np.zeros((B, 2 * nb))
+    T = np.zeros((B, 2 * n1, 2 * nb))
     # rigid block: eta0'' = b0 u
-    Phi[0] = [1.0, dt, 0.0, 1.0]
-    Gam[0:2] = [b0 * dt * dt / 2.0, b0 * dt]
+    Phi[:, 0] = [1.0, dt, 0.0, 1.0]
+    Gam[:, 0] = b0 * dt * dt / 2.0
+    Gam[:, 1] = b0 * dt
     m = 0 if forces is None else forces.shape[1]
-    Gx = np.zeros((2 * nb, m))
+    Gx = np.zeros((B, 2 * nb, m))
     for a in range(m):                    # each extra input: the same formulas as b's
-        f0 = V[:, 0] @ forces[:, a]
-        Gx[0:2, a] = [f0 * dt * dt / 2.0, f0 * dt]
-    T[:n1, 0] = V[:, 0]
-    T[n1:, 1] = V[:, 0]
+        f0 = np.array([V[j, :, 0] @ forces[:, a] for j in range(B)])
+        Gx[:, 0, a] = f0 * dt * dt / 2.0
+        Gx[:, 1, a] = f0 * dt
+    T[:, :n1, 0] = V[:, :, 0]
+    T[:, n1:, 1] = V[:, :, 0]
     if N:
-        Ae = np.zeros((2 * N, 2 * N))
-        Ae[:N, N:] = np.eye(N)
-        Ae[N:, :N] = -np.diag(Lam)
-        Ae[N:, N:] = -Ce
-        Be = np.concatenate([np.zeros(N), be])
-        ev, W = eig(Ae)
-        pos = np.flatnonzero(ev.imag > 0)
-        if pos.size != N:
-            raise SimulationError("the plant has an overdamped elastic mode: flexslew needs "
-                                  "underdamped modes (damping < 1 in every mode)")
-        pos = pos[np.argsort(ev[pos].imag)]
-        Te = np.zeros((2 * N, 2 * N))
-        for j, p in enumerate(pos):
-            wv = W[:, p]
-            wv = wv / wv[np.argmax(np.abs(wv))]      # fix the complex phase for a tidy basis
-            Te[:, 2 * j] = wv.real
-            Te[:, 2 * j + 1] = wv.imag
-        g = np.linalg.solve(Te, Be)
-        for j, p in enumerate(pos):
-            Phi[j + 1], Gam[2 + 2 * j:4 + 2 * j] = _block_zoh(ev[p].real, ev[p].imag,
-                                                             g[2 * j:2 * j + 2], dt)
+        Ce = VeT @ C @ Ve
+        Ae = np.zeros((B, 2 * N, 2 * N))
+        Ae[:, :N, N:] = np.eye(N)
+        D = np.zeros((B, N, N))
+        D[:, np.arange(N), np.arange(N)] = Lam
+        Ae[:, N:, :N] = -D                   # -diag(Lam): -0.0 off the diagonal
+        Ae[:, N:, N:] = -Ce
+        Te = np.zeros((B, 2 * N, 2 * N))
+        alpha = np.empty((B, N))
+        beta = np.empty((B, N))
+        g = np.empty((B, 2 * N))
+        for j in range(B):
+            wr, wi, vr = _eig_real(Ae[j])
+            pos = np.flatnonzero(wi > 0)
+            if pos.size != N:
+                raise SimulationError("the plant has an overdamped elastic mode: flexslew needs "
+                                      "underdamped modes (damping < 1 in every mode)")
+            pos = pos[np.argsort(wi[pos])]
+            W = np.empty((2 * N, N), dtype=complex)     # the eigenvectors of w[pos], as eig's
+            W.real = vr[:, pos]
+            W.imag = vr[:, pos + 1]
+            for i in range(N):
+                wv = W[:, i]
+                wv = wv / wv[np.argmax(np.abs(wv))]      # fix the complex phase for a tidy basis
+                Te[j, :, 2 * i] = wv.real
+                Te[j, :, 2 * i + 1] = wv.imag
+            alpha[j] = wr[pos] + 0.0      # eig's w = wr + 1j wi: a -0.0 real part reads +0.0
+            beta[j] = wi[pos]
+            g[j] = np.linalg.solve(Te[j], np.concatenate([np.zeros(N), VeT[j] @ b]))
+        Phi[:, 1:], Gam[:, 2:] = _block_zoh_stack(alpha, beta, g, dt)
         for a in range(m):
-            gx = np.linalg.solve(Te, np.concatenate([np.zeros(N), Ve.T @ forces[:, a]]))
-            for j, p in enumerate(pos):
-                Gx[2 + 2 * j:4 + 2 * j, a] = _block_zoh(ev[p].real, ev[p].imag,
-                                                        gx[2 * j:2 * j + 2], dt)[1]
-        T[:n1, 2:] = Ve @ Te[:N, :]
-        T[n1:, 2:] = Ve @ Te[N:, :]
-    Cth = T[0].copy()
-    Crt = T[n1].copy()
-    Tq, Tqd = T[1:n1], T[n1 + 1:]
-    Q = Tqd.T @ Tqd + Tq.T @ plant.K_qq @ Tq
-    Q = 0.5 * (Q + Q.T)
-    z = ModalZOH(dt=dt, Phi=Phi, Gam=Gam, T=T, Cth=Cth, Crt=Crt, Q=Q)
-    return z if forces is None else (z, Gx)
+            gx = np.array([np.linalg.solve(Te[j], np.concatenate([np.zeros(N),
+                                                                  VeT[j] @ forces[:, a]]))
+                           for j in range(B)])
+            Gx[:, 2:, a] = _block_zoh_stack(alpha, beta, gx, dt)[1]
+        T[:, :n1, 2:] = Ve @ Te[:, :N, :]
+        T[:, n1:, 2:] = Ve @ Te[:, N:, :]
+    Cth = T[:, 0].copy()
+    Crt = T[:, n1].copy()
+    Tq, Tqd = T[:, 1:n1], T[:, n1 + 1:]
+    Q = Tqd.transpose(0, 2, 1) @ Tqd + Tq.transpose(0, 2, 1) @ K_qq @ Tq
+    Q = 0.5 * (Q + Q.transpose(0, 2, 1))
+    out = dict(Phi=Phi, Gam=Gam, T=T, Cth=Cth, Crt=Crt, Q=Q)
+    if forces is not None:
+        out["Gx"] = Gx
+    return out
+
+
+def _block_zoh_stack(alpha, beta, g, dt: float):
+    """:func:`_block_zoh` of every block of a stack: ``alpha, beta`` ``(B, N)``, ``g``
+    ``(B, 2 N)`` -> ``phi (B, N, 4)``, ``gam (B, 2 N)``; the same operations elementwise
+    (``sin(.) ** 2`` through the scalar power, as there), the series branch per block."""
+    B, N = alpha.shape
+    g0, g1 = g[:, 0::2], g[:, 1::2]
+    ad, bd = alpha * dt, beta * dt
+    ea = np.exp(ad)
+    c, s = np.cos(bd), np.sin(bd)
+    sh = np.sin(0.5 * beta * dt)
+    cm1 = -2.0 * np.array([x ** 2 for x in sh.ravel().tolist()]).reshape(B, N)
+    d = np.expm1(ad) * c + cm1
+    e = ea * s
+    phi = np.stack([ea * c, e, -e, ea * c], axis=-1)
+    den = alpha * alpha + beta * beta
+    v0 = d * g0 + e * g1
+    v1 = -e * g0 + d * g1
+    gam = np.empty((B, 2 * N))
+    gam[:, 0::2] = (alpha * v0 - beta * v1) / den
+    gam[:, 1::2] = (beta * v0 + alpha * v1) / den
+    # the series branch (small |lambda dt| or alpha^2 + beta^2 out of range): per block, as
+    # _block_zoh decides (|z| is Python's complex abs there: a margin of 2 here)
+    near = (np.hypot(ad, bd) < 2.0 * SERIES_BELOW) | ~((1e-289 < den) & (den < 1e289))
+    for j, i in zip(*np.nonzero(near)):
+        phi[j, i], gam[j, 2 * i:2 * i + 2] = _block_zoh(float(alpha[j, i]), float(beta[j, i]),
+                                                       g[j, 2 * i:2 * i + 2], dt)
+    return phi, gam
 
 
 def _block_zoh(alpha: float, beta: float, g: np.ndarray, dt: float):

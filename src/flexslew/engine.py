@@ -22,7 +22,7 @@ from ._cache import LRU, plant_key, reference_key, shaper_key
 from ._validate import _short, as_float, as_int
 from .actuator import Actuator, Sensors
 from .controllers import REGISTRY, Signals, kinds
-from .discretise import cached_modal_zoh
+from .discretise import cached_modal_zoh, cached_zoh_stack
 from .disturbance import Disturbance
 from .errors import ControllerError, DivergenceError, ShaperError, ShortRunWarning, SimulationError
 from .metrics import METRIC_KEYS, RESIDUAL_AFTER, STEP_RELATIVE
@@ -411,10 +411,9 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
     Cth = np.empty((2 * nb, B))
     Crt = np.empty((2 * nb, B))
     Q = np.empty((2 * nb, 2 * nb, B))
-    zohs = []
-    for j, p in enumerate(plants):
-        z = cached_modal_zoh(p, dt)      # shared, read-only: copied into the batch arrays
-        zohs.append(z)
+    # shared, read-only: copied into the batch arrays (a batch's misses computed together)
+    zohs = [cached_modal_zoh(plants[0], dt)] if B == 1 else cached_zoh_stack(plants, dt)
+    for j, z in enumerate(zohs):
         Phi[:, :, j], Gam[:, j], Cth[:, j], Crt[:, j], Q[:, :, j] = z.Phi, z.Gam, z.Cth, z.Crt, z.Q
     umin = np.array([s.actuator.limits[0] for s in samples])
     umax = np.array([s.actuator.limits[1] for s in samples])
