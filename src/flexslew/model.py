@@ -175,9 +175,9 @@ class FlexibleSpacecraft:
         must be finite, else every later step (ZOH, Cholesky, controller) would fail."""
         try:
             with np.errstate(all="ignore"):
-                A, B, _, _ = self.state_space()
-                g = self.nominal_input_gain()
                 Minv = np.linalg.inv(self.M)
+                A, B, _, _ = self._state_space(Minv)
+                g = self.nominal_input_gain()
                 # an inverse that does not invert (M numerically singular, e.g. J = 1e-300)
                 # gives finite but wrong state matrices: check M^-1 M = I
                 inv_err = np.max(np.abs(Minv @ self.M - np.eye(self.n_modes + 1)))
@@ -249,28 +249,38 @@ class FlexibleSpacecraft:
     def n_modes(self) -> int:
         return int(self._delta.size)
 
-    @property
+    # is_modal, frequencies and damping are computed once per plant (its data are read-only):
+    # a campaign derives every sample's true plant from them (``perturbed``)
+    @cached_property
     def is_modal(self) -> bool:
         """True when ``M_qq = I`` and ``K_qq``, ``C_qq`` are diagonal (modal data)."""
         off = lambda a: np.abs(a - np.diag(np.diag(a))).max(initial=0.0)  # noqa: E731
-        return (np.allclose(self._Mqq, np.eye(self.n_modes), atol=1e-12)
-                and off(self._Kqq) == 0 and off(self._Cqq) == 0)
+        return bool(np.allclose(self._Mqq, np.eye(self.n_modes), atol=1e-12)
+                    and off(self._Kqq) == 0 and off(self._Cqq) == 0)
 
     @property
     def frequencies(self) -> np.ndarray:
         """Constrained (cantilever) natural frequencies, rad/s, from ``K_qq, M_qq``."""
+        return self._frequencies.copy()
+
+    @cached_property
+    def _frequencies(self) -> np.ndarray:
         if self.is_modal:
-            return np.sqrt(np.diag(self._Kqq))
+            return _freeze(np.sqrt(np.diag(self._Kqq)))
         from scipy.linalg import eigh
         # inverted (M v = omega^-2 K v): full relative accuracy for the low modes
         mu = eigh(self._Mqq, self._Kqq, eigvals_only=True)[::-1]
-        return 1.0 / np.sqrt(mu)
+        return _freeze(1.0 / np.sqrt(mu))
 
     @property
     def damping(self) -> np.ndarray:
         """Modal damping ratios ``C_ii / (2 omega_i)`` (exact for modal data)."""
+        return self._damping.copy()
+
+    @cached_property
+    def _damping(self) -> np.ndarray:
         w = np.sqrt(np.diag(self._Kqq) / np.diag(self._Mqq))
-        return np.diag(self._Cqq) / (2.0 * w * np.diag(self._Mqq))
+        return _freeze(np.diag(self._Cqq) / (2.0 * w * np.diag(self._Mqq)))
 
     @cached_property
     def M(self) -> np.ndarray:
@@ -320,8 +330,10 @@ class FlexibleSpacecraft:
         -----
         Paper Eq. 4: ``A = [[0, I], [-M^-1 K, -M^-1 C]]``, ``B = [0; M^-1 b]``.
         """
+        return self._state_space(np.linalg.inv(self.M))
+
+    def _state_space(self, Minv):
         n1 = self.n_modes + 1
-        Minv = np.linalg.inv(self.M)
         A = np.zeros((2 * n1, 2 * n1))
         A[:n1, n1:] = np.eye(n1)
         A[n1:, :n1] = -Minv @ self.K
