@@ -194,12 +194,20 @@ class single_threaded_blas:
         return False
 
 
+#: The process's thread pools, found once (``threadpool_info()`` scans the loaded libraries
+#: again on every call: 2 ms, each chunk); its ``info()`` reads their current thread counts.
+_POOLS = None
+
+
 def _blas_one_thread_here():
     """In a process where BLAS still runs several threads (a Dask worker started without
     OPENBLAS_NUM_THREADS=1), set it to one for good: workers run one chunk per core."""
-    from threadpoolctl import threadpool_info, threadpool_limits
+    global _POOLS
+    from threadpoolctl import ThreadpoolController, threadpool_limits
 
-    if any(p.get("num_threads", 1) > 1 for p in threadpool_info() if p.get("user_api") == "blas"):
+    if _POOLS is None:
+        _POOLS = ThreadpoolController()
+    if any(p.get("num_threads", 1) > 1 for p in _POOLS.info() if p.get("user_api") == "blas"):
         threadpool_limits(limits=1, user_api="blas")
 
 
