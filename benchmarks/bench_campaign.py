@@ -93,8 +93,11 @@ def _chunk_breakdown(cases, names, values, seeds, C, repeat=3) -> dict:
     targets = [(runner, "apply_values", "apply_values"),
                (Uncertainty, "true_plant", "true_plant"),
                (engine, "cached_modal_zoh", "zoh"),
-               # a batch's ZOHs computed together (issue 13; absent in older trees)
+               # a batch's true plants as data, their ZOHs computed together (issue 13;
+               # absent in older trees)
+               (engine, "true_plant_stack", "true_plant"),
                (engine, "cached_zoh_stack", "zoh"),
+               (engine, "cached_zoh_data", "zoh"),
                (Disturbance, "sequence", "disturbance_draws"),
                (_kernels, "closed_loop", "compiled_loop"),
                (_kernels, "metrics_kernel", "metrics_kernel"),

@@ -230,3 +230,108 @@ def test_stack_errors_as_the_per_plant_path():
         with pytest.raises(SimulationError) as got:
             modal_zoh(p, dt)
         assert str(got.value) == str(want.value)
+
+
+# --- a batch's true plants as data (uncertainty.true_plant_stack) ---------------------------
+
+from flexslew import Uncertainty
+from flexslew._cache import plant_key
+from flexslew.discretise import cached_zoh_data, cached_zoh_stack
+from flexslew.uncertainty import true_plant_stack
+
+
+def _uncertainties(seed, B, n):
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(B):
+        if k % 5 == 3:
+            out.append(Uncertainty(input_gain_amplitude=0.5))         # the nominal plant
+        elif k % 5 == 4:      # one multiplier for all modes
+            out.append(Uncertainty(frequency_scale=float(1 + 0.1 * rng.standard_normal()),
+                                   damping_scale=2.0, coupling_scale=0.9))
+        else:
+            out.append(Uncertainty(
+                frequency_scale=tuple(1 + 0.1 * rng.standard_normal(n)),
+                damping_scale=tuple(0.2 + 2 * rng.random(n)),
+                J_scale=float(1 + 0.05 * rng.standard_normal()),
+                coupling_scale=tuple(1 + 0.1 * rng.standard_normal(n))))
+    return out
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2 ** 32 - 1), n=st.integers(1, 5), B=st.integers(2, 12))
+def test_true_plant_stack_holds_the_true_plants_values(seed, n, B):
+    """Each row: the matrices and the cache key of ``u.true_plant(nominal)``, bit for bit."""
+    P = FlexibleSpacecraft.paper(n)
+    us = _uncertainties(seed, B, n)
+    data = true_plant_stack(P, us)
+    assert data is not None
+    for j, u in enumerate(us):
+        p = u.true_plant(P)
+        for f in ("M", "C", "K", "K_qq"):
+            assert _same(data[f][j], getattr(p, f)), (j, f)
+        assert data["J"][j] == p.J
+        assert data["keys"][j] == plant_key(p)
+
+
+def test_true_plant_stack_defers_doubtful_plants():
+    """A sample the constructor refuses (or might): None, so that true_plant raises its error."""
+    P = FlexibleSpacecraft.paper(2)
+    good = Uncertainty(frequency_scale=1.1)
+    for bad in (Uncertainty(damping_scale=300.0),              # damping >= 1
+                Uncertainty(coupling_scale=3.0),                # M not positive definite
+                Uncertainty(frequency_scale=(1.0, 1.0, 1.0))):  # 3 entries for 2 modes
+        assert true_plant_stack(P, [good, bad]) is None
+        with pytest.raises(SimulationError):
+            bad.true_plant(P)
+    matrices = PLANTS["matrices"]           # not modal data: perturbed() refuses it
+    assert true_plant_stack(matrices, [good, good]) is None
+    assert true_plant_stack(matrices, [Uncertainty(), Uncertainty()]) is not None
+
+
+def test_cached_zoh_data_equals_per_plant_zoh_and_shares_equal_plants():
+    P = FlexibleSpacecraft.paper()
+    us = _uncertainties(11, 9, 5)
+    data = true_plant_stack(P, us)
+    zs = cached_zoh_data(data["keys"], lambda js: tuple(data[f][js] for f in
+                                                        ("M", "C", "K", "K_qq", "J")),
+                         1e-3, lambda: pytest.fail("the stack should not fail"))
+    for u, z in zip(us, zs):
+        _assert_zoh_equal(z, _reference_modal_zoh(u.true_plant(P), 1e-3))
+    assert zs[3] is zs[8]                   # both the nominal plant: one object
+
+
+def test_cached_zoh_stack_error_is_the_first_failing_plant():
+    """A batch with plants too fast for dt: the error cached_modal_zoh gives the first."""
+    slow = FlexibleSpacecraft(10.0, [1.0], [3.0], 0.01)
+    fast = [FlexibleSpacecraft(10.0, [1.0], [w], 0.01) for w in (5000.0, 9000.0)]
+    with pytest.raises(SimulationError) as want:
+        modal_zoh(fast[0], 1e-3)
+    with pytest.raises(SimulationError) as got:
+        cached_zoh_stack([slow, fast[0], slow, fast[1]], 1e-3)
+    assert str(got.value) == str(want.value)
+
+
+def test_batch_rows_equal_simulate_with_dispersed_plants():
+    """The whole set-up together (plants as data, the stacked ZOH, the compiled draws): each
+    row of a batch = simulate() of its sample alone, bit for bit (metrics)."""
+    import math
+
+    from flexslew import Actuator, Disturbance, Sample, Sensors, VSOFC, simulate, simulate_batch
+
+    P = FlexibleSpacecraft.paper()
+    us = _uncertainties(5, 7, 5)
+    samples = [Sample(seed=10 + j, uncertainty=u, disturbance=Disturbance.paper(),
+                      sensors=Sensors(theta_noise=1e-5, rate_noise=1e-5) if j % 2 else Sensors(),
+                      actuator=Actuator(torque_limit=0.5))
+               for j, u in enumerate(us)]
+    c = VSOFC(compensator=True, switching="tanh")
+    kw = dict(duration=3.0, dt=1e-3)
+    batch = simulate_batch(P, c, samples, **kw)
+    assert np.all(batch.status == -1)
+    for i, s in enumerate(samples):
+        m = simulate(P, c, uncertainty=s.uncertainty, actuator=s.actuator, sensors=s.sensors,
+                     disturbance=s.disturbance, seed=s.seed, **kw).metrics()
+        row = batch.row(i)
+        for key in m:
+            assert row[key] == m[key] or (math.isnan(row[key]) and math.isnan(m[key])), key

@@ -112,29 +112,48 @@ def cached_zoh_stack(plants, dt: float) -> list:
     A batch the stack refuses (a plant whose ZOH fails) is done plant by plant, in order, so
     that the error is the one :func:`cached_modal_zoh` raises for the first failing plant."""
     keys = [plant_key(p) if isinstance(p, FlexibleSpacecraft) else None for p in plants]
+    return cached_zoh_data(keys, lambda js: (np.stack([plants[j].M for j in js]),
+                                             np.stack([plants[j].C for j in js]),
+                                             np.stack([plants[j].K for j in js]),
+                                             np.stack([plants[j].K_qq for j in js]),
+                                             np.array([plants[j].J for j in js])),
+                           dt, lambda: [cached_modal_zoh(p, dt) for p in plants])
+
+
+class _NotCached(Exception):
+    """A cache lookup that found nothing (raised by the lookup's ``make``: nothing stored)."""
+
+
+def _not_cached():
+    raise _NotCached
+
+
+def cached_zoh_data(keys, data, dt: float, fallback) -> list:
+    """The ZOHs of a batch given as plant data: ``keys[j]`` the :func:`plant_key` of plant
+    ``j`` (None: not cached), ``data(js)`` the stacks ``(M, C, K, K_qq, J)`` of the plants
+    ``js``; ``fallback()`` the list plant by plant (called when the stack fails: it raises
+    the first plant's error)."""
     dtb = np.float64(dt).tobytes()
     keys = [None if k is None else (k, dtb) for k in keys]
-    out = [None] * len(plants)
+    out = [None] * len(keys)
     todo: dict = {}                  # key (or the index, uncacheable) -> the indices it serves
     for j, k in enumerate(keys):
-        if k is not None and k in _ZOH_CACHE._d:
-            out[j] = cached_modal_zoh(plants[j], dt)
-        else:
+        try:
+            out[j] = None if k is None else _ZOH_CACHE.get(k, _not_cached)
+        except _NotCached:
+            pass
+        if out[j] is None:
             todo.setdefault(j if k is None else k, []).append(j)
     if not todo:
         return out
-    first = [js[0] for js in todo.values()]
-    ps = [plants[j] for j in first]
     try:
         with np.errstate(all="ignore"):
-            st = zoh_stack(np.stack([p.M for p in ps]), np.stack([p.C for p in ps]),
-                           np.stack([p.K for p in ps]), np.stack([p.K_qq for p in ps]),
-                           np.array([p.J for p in ps]), dt)
+            st = zoh_stack(*data([js[0] for js in todo.values()]), dt)
         ok = all(np.all(np.isfinite(st[f])) for f in ("Phi", "Gam", "T", "Q"))
     except (np.linalg.LinAlgError, ValueError):
         ok = False
     if not ok:
-        return [cached_modal_zoh(p, dt) for p in plants]
+        return fallback()
     for i, js in enumerate(todo.values()):
         z = ModalZOH(dt=float(dt), Phi=st["Phi"][i], Gam=st["Gam"][i], T=st["T"][i],
                      Cth=st["Cth"][i], Crt=st["Crt"][i], Q=st["Q"][i])

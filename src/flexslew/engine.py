@@ -22,14 +22,14 @@ from ._cache import LRU, plant_key, reference_key, shaper_key
 from ._validate import _short, as_float, as_int
 from .actuator import Actuator, Sensors
 from .controllers import REGISTRY, Signals, kinds
-from .discretise import cached_modal_zoh, cached_zoh_stack
+from .discretise import cached_modal_zoh, cached_zoh_data, cached_zoh_stack
 from .disturbance import Disturbance
 from .errors import ControllerError, DivergenceError, ShaperError, ShortRunWarning, SimulationError
 from .metrics import METRIC_KEYS, RESIDUAL_AFTER, STEP_RELATIVE
 from .model import FlexibleSpacecraft
 from .reference import ReferenceModel
 from .result import PhysicalSeries, SharedSeries, SimResult
-from .uncertainty import Uncertainty
+from .uncertainty import Uncertainty, true_plant_stack
 
 __all__ = ["simulate", "simulate_batch", "Sample", "BatchResult", "steps_for", "COMMAND_MODES"]
 
@@ -396,10 +396,17 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
         check_active(active, nominal, controller)
     dt = float(dt)
     B = len(samples)
-    plants = [s.uncertainty.true_plant(nominal) for s in samples]
     nb = nominal.n_modes + 1
-    if any(p.n_modes != nominal.n_modes for p in plants):
-        raise SimulationError("every true plant of a batch must have the nominal's mode count")
+    # a batch (no appendage loop) needs only its true plants' matrices: as data, not objects
+    data = (true_plant_stack(nominal, [s.uncertainty for s in samples])
+            if B > 1 and active is None else None)
+    if data is None:
+        plants = [s.uncertainty.true_plant(nominal) for s in samples]
+        if any(p.n_modes != nominal.n_modes for p in plants):
+            raise SimulationError("every true plant of a batch must have the nominal's mode "
+                                  "count")
+    else:
+        plants = None
     lag = {s.actuator.lag for s in samples}
     rate = {s.actuator.rate_limit for s in samples}
     if len(lag) > 1 or len(rate) > 1:
@@ -412,7 +419,13 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
     Crt = np.empty((2 * nb, B))
     Q = np.empty((2 * nb, 2 * nb, B))
     # shared, read-only: copied into the batch arrays (a batch's misses computed together)
-    zohs = [cached_modal_zoh(plants[0], dt)] if B == 1 else cached_zoh_stack(plants, dt)
+    if data is not None:
+        zohs = cached_zoh_data(
+            data["keys"], lambda js: tuple(data[f][js] for f in ("M", "C", "K", "K_qq", "J")),
+            dt, lambda: [cached_modal_zoh(p, dt)
+                         for p in [s.uncertainty.true_plant(nominal) for s in samples]])
+    else:
+        zohs = [cached_modal_zoh(plants[0], dt)] if B == 1 else cached_zoh_stack(plants, dt)
     for j, z in enumerate(zohs):
         Phi[:, :, j], Gam[:, j], Cth[:, j], Crt[:, j], Q[:, :, j] = z.Phi, z.Gam, z.Cth, z.Crt, z.Q
     umin = np.array([s.actuator.limits[0] for s in samples])

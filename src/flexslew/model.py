@@ -406,6 +406,65 @@ class FlexibleSpacecraft:
             raise ModelError(f"name = {_short(name)}: must be a string")
         return FlexibleSpacecraft(Jv, d, w, z, name=name or f"{self.name}~")
 
+    def perturbed_stack(self, frequency_scale, damping, J_scale, coupling_scale):
+        """The data of a batch of true plants ``perturbed(frequency_scale=, damping=, J_scale=,
+        coupling_scale=)`` without building them (a campaign chunk needs only their matrices).
+
+        ``frequency_scale``, ``damping``, ``coupling_scale`` ``(B, N)``, ``J_scale`` ``(B,)``.
+        Returns ``J``, ``coupling`` and the stacks ``M, C, K, K_qq`` with the values each plant
+        would hold (the same operations), and ``keys`` (each plant's ``_cache.plant_key``); or
+        None when some plant is not clearly valid: the checks here are the constructor's made
+        stricter (``J - delta^T delta > 1e-9 J``, ``|M^-1 M - I| <= 1e-8``, the state matrices
+        below 1e300), so None means "build them one by one", which raises the constructor's
+        own error if there is one.
+        """
+        if type(self) is not FlexibleSpacecraft or not self.is_modal:
+            return None
+        n = self.n_modes
+        B = len(J_scale)
+        with np.errstate(all="ignore"):
+            w = self._frequencies[None, :] * frequency_scale
+            d = self._delta[None, :] * coupling_scale
+            J = self._J * J_scale
+            z = np.asarray(damping, dtype=float)
+            w2 = w ** 2
+            c = 2.0 * z * w
+            ok = (np.isfinite(w).all() and np.isfinite(d).all() and np.isfinite(J).all()
+                  and np.isfinite(z).all() and np.isfinite(w2).all() and np.isfinite(c).all()
+                  and (w > 0).all() and (w2 > 0).all() and (z >= 0).all() and (z < 1).all()
+                  and (J > 0).all() and (J - (d * d).sum(axis=1) > 1e-9 * J).all())
+        if not ok:
+            return None
+        n1 = n + 1
+        i = np.arange(n)
+        Kqq = np.zeros((B, n, n))
+        Kqq[:, i, i] = w2
+        Cqq = np.zeros((B, n, n))
+        Cqq[:, i, i] = c
+        M = np.empty((B, n1, n1))
+        M[:, 0, 0] = J
+        M[:, 0, 1:] = d
+        M[:, 1:, 0] = d
+        M[:, 1:, 1:] = np.eye(n)        # perturbed() builds modal data: M_qq = I exactly
+        C = np.zeros((B, n1, n1))
+        C[:, 1:, 1:] = Cqq
+        K = np.zeros((B, n1, n1))
+        K[:, 1:, 1:] = Kqq
+        try:
+            with np.errstate(all="ignore"):
+                Minv = np.linalg.inv(M)
+                big = max(np.abs(Minv @ K).max(initial=0.0), np.abs(Minv @ C).max(initial=0.0),
+                          np.abs(Minv).max())
+                inv_err = np.abs(Minv @ M - np.eye(n1)).max()
+        except np.linalg.LinAlgError:
+            return None
+        if not (big < 1e300 and inv_err <= 1e-8 and (Minv[:, 0, 0] > 0).all()):
+            return None
+        eye = np.eye(n).tobytes()
+        keys = [("plant", np.float64(J[j]).tobytes(), (n,), d[j].tobytes(), eye,
+                 Cqq[j].tobytes(), Kqq[j].tobytes()) for j in range(B)]
+        return dict(J=J, coupling=d, M=M, C=C, K=K, K_qq=Kqq, keys=keys)
+
     def unconstrained_modes(self):
         """Free-free (unconstrained) elastic modes from ``K v = omega^2 M v``.
 

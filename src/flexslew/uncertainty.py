@@ -116,3 +116,50 @@ class Uncertainty:
             raise SimulationError(f"input_gain_frequency = {self.input_gain_frequency} rad/s: "
                                   f"frequency * t overflows over {steps} samples of dt = {dt} s")
         return self.input_gain + self.input_gain_amplitude * np.sin(arg)
+
+
+def true_plant_stack(nominal: FlexibleSpacecraft, uncertainties) -> dict | None:
+    """The true plants of a batch (``u.true_plant(nominal)`` for each ``u``) as data, not
+    objects: ``keys`` (each plant's ``_cache.plant_key``) and the stacks ``M, C, K, K_qq, J``
+    (``FlexibleSpacecraft.perturbed_stack``; a sample with every scale 1 is the nominal
+    plant itself). None when some sample must be built one by one (the caller then calls
+    ``true_plant`` for each, which raises that sample's error if it has one).
+    """
+    from ._cache import plant_key
+
+    if type(nominal) is not FlexibleSpacecraft:
+        return None
+    n = nominal.n_modes
+    B = len(uncertainties)
+    unit = np.array([u.frequency_scale == 1.0 and u.damping_scale == 1.0 and u.J_scale == 1.0
+                     and u.coupling_scale == 1.0 for u in uncertainties], dtype=bool)
+    rows = np.flatnonzero(~unit)
+    fs, ds, cs = (np.empty((rows.size, n)) for _ in range(3))
+    js = np.empty(rows.size)
+    for r, j in enumerate(rows):
+        u = uncertainties[j]
+        if any(np.size(v) not in (1, n)
+               for v in (u.frequency_scale, u.damping_scale, u.coupling_scale)):
+            return None
+        fs[r], ds[r], cs[r], js[r] = u.frequency_scale, u.damping_scale, u.coupling_scale, u.J_scale
+    nom = dict(M=nominal.M, C=nominal.C, K=nominal.K, K_qq=nominal.K_qq, J=nominal.J)
+    out = {f: np.empty((B, *np.shape(a))) for f, a in nom.items()}
+    keys = [None] * B
+    if rows.size:
+        with np.errstate(all="ignore"):
+            z = nominal._damping[None, :] * ds         # true_plant's damping, per sample
+        st = nominal.perturbed_stack(fs, z, js, cs)
+        if st is None:
+            return None
+        for f in nom:
+            out[f][rows] = st[f]
+        for r, j in enumerate(rows):
+            keys[j] = st["keys"][r]
+    if unit.any():
+        k = plant_key(nominal)
+        for f, a in nom.items():
+            out[f][unit] = a
+        for j in np.flatnonzero(unit):
+            keys[j] = k
+    out["keys"] = keys
+    return out
