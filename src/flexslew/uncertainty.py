@@ -6,6 +6,7 @@ documented in docs/reproduction.md.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,6 +17,13 @@ from .model import FlexibleSpacecraft
 
 
 def _scale(name, v):
+    # already a multiplier (a finite positive float, or a tuple of them, as _scale returns):
+    # returned as it is, which is what the checks below return for it
+    if type(v) is float and 0.0 < v < math.inf:
+        return v
+    if (type(v) is tuple and len(v) > 1
+            and all(type(x) is float and 0.0 < x < math.inf for x in v)):
+        return v
     arr = as_vector(name, v, error=SimulationError,
                     hint="a multiplier of the nominal value, one for all modes or one per mode")
     if arr.size == 0:

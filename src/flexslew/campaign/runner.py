@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import CampaignError
 from ..metrics import METRIC_KEYS
-from .dispersion import PARAMETERS, apply_values, frequency_errors
+from .dispersion import PARAMETERS, apply_values, effective, frequency_errors
 from .requirements import Requirement, extra_metrics
 from .store import Store, schema_for
 
@@ -138,16 +138,21 @@ def _run_chunk(cases, names, values, seeds, indices, requirements) -> dict:
     n, C = len(indices), len(cases)
     fmodes = frequency_modes(names, cases[0][1].plant.n_modes)
     per_case = []
-    for _, run in cases:
+    eff0 = [None] * n             # the first case's effective values (its frequency errors)
+    for c, (_, run) in enumerate(cases):
         samples = []
         for k in range(n):
             try:
-                samples.append(apply_values(names, values[k], run, int(seeds[k])))
+                e = effective(names, values[k], run)
+                if c == 0:
+                    eff0[k] = e
+                samples.append(apply_values(names, values[k], run, int(seeds[k]), e=e))
             except Exception as exc:
                 samples.append(f"{type(exc).__name__}: {exc}")
         per_case.append(_run_case(run, samples, keys))
     run0 = cases[0][1]
-    ferr = (np.array([frequency_errors(names, values[k], run0) for k in range(n)])
+    ferr = (np.array([frequency_errors(names, values[k], run0) if eff0[k] is None
+                      else eff0[k]["frequency_scale"] - 1.0 for k in range(n)])
             if fmodes else np.empty((n, 0)))
     # rows: sample-major, case-minor
     rep = np.repeat(np.arange(n), C)
