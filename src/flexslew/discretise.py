@@ -263,8 +263,10 @@ def zoh_stack(M, C, K, K_qq, J, dt: float, forces=None) -> dict:
     V[:, 0, 0] = [1.0 / np.sqrt(x) for x in J]   # exact rigid mode: theta = 1/sqrt(J), q = 0
     VT = V.transpose(0, 2, 1)
     Lam = np.diagonal(VT @ K @ V, axis1=1, axis2=2)[:, 1:]
-    for j in range(B):
-        _check_nyquist(np.sqrt(np.clip(Lam[j], 0.0, None)), dt)   # the unconstrained frequencies
+    wu = np.sqrt(np.clip(Lam, 0.0, None))           # the unconstrained frequencies
+    if N and not (wu.max(axis=1) * dt < np.pi).all():
+        for j in range(B):
+            _check_nyquist(wu[j], dt)
     Ve = V[:, :, 1:]
     VeT = Ve.transpose(0, 2, 1)
     b0 = np.array([V[j, :, 0] @ b for j in range(B)])
@@ -291,10 +293,9 @@ def zoh_stack(M, C, K, K_qq, J, dt: float, forces=None) -> dict:
         D[:, np.arange(N), np.arange(N)] = Lam
         Ae[:, N:, :N] = -D                   # -diag(Lam): -0.0 off the diagonal
         Ae[:, N:, N:] = -Ce
-        Te = np.zeros((B, 2 * N, 2 * N))
         alpha = np.empty((B, N))
         beta = np.empty((B, N))
-        g = np.empty((B, 2 * N))
+        W = np.empty((B, 2 * N, N), dtype=complex)   # the eigenvectors of w[pos], as eig's
         for j in range(B):
             wr, wi, vr = _eig_real(Ae[j])
             pos = np.flatnonzero(wi > 0)
@@ -302,23 +303,24 @@ def zoh_stack(M, C, K, K_qq, J, dt: float, forces=None) -> dict:
                 raise SimulationError("the plant has an overdamped elastic mode: flexslew needs "
                                       "underdamped modes (damping < 1 in every mode)")
             pos = pos[np.argsort(wi[pos])]
-            W = np.empty((2 * N, N), dtype=complex)     # the eigenvectors of w[pos], as eig's
-            W.real = vr[:, pos]
-            W.imag = vr[:, pos + 1]
-            for i in range(N):
-                wv = W[:, i]
-                wv = wv / wv[np.argmax(np.abs(wv))]      # fix the complex phase for a tidy basis
-                Te[j, :, 2 * i] = wv.real
-                Te[j, :, 2 * i + 1] = wv.imag
+            W[j].real = vr[:, pos]
+            W[j].imag = vr[:, pos + 1]
             alpha[j] = wr[pos] + 0.0      # eig's w = wr + 1j wi: a -0.0 real part reads +0.0
             beta[j] = wi[pos]
-            g[j] = np.linalg.solve(Te[j], np.concatenate([np.zeros(N), VeT[j] @ b]))
+        # fix each vector's complex phase for a tidy basis (its largest entry made 1)
+        piv = np.take_along_axis(W, np.argmax(np.abs(W), axis=1)[:, None, :], axis=1)
+        W = W / piv
+        Te = np.empty((B, 2 * N, 2 * N))
+        Te[:, :, 0::2] = W.real
+        Te[:, :, 1::2] = W.imag
+        Be = np.zeros((B, 2 * N, 1))
+        Be[:, N:, 0] = VeT @ b
+        g = np.linalg.solve(Te, Be)[:, :, 0]
         Phi[:, 1:], Gam[:, 2:] = _block_zoh_stack(alpha, beta, g, dt)
         for a in range(m):
-            gx = np.array([np.linalg.solve(Te[j], np.concatenate([np.zeros(N),
-                                                                  VeT[j] @ forces[:, a]]))
-                           for j in range(B)])
-            Gx[:, 2:, a] = _block_zoh_stack(alpha, beta, gx, dt)[1]
+            Bx = np.zeros((B, 2 * N, 1))
+            Bx[:, N:, 0] = VeT @ forces[:, a]
+            Gx[:, 2:, a] = _block_zoh_stack(alpha, beta, np.linalg.solve(Te, Bx)[:, :, 0], dt)[1]
         T[:, :n1, 2:] = Ve @ Te[:, :N, :]
         T[:, n1:, 2:] = Ve @ Te[:, N:, :]
     Cth = T[:, 0].copy()
