@@ -105,6 +105,11 @@ def _chunk_breakdown(cases, names, values, seeds, C, repeat=3) -> dict:
                (_kernels, "metrics_batch", "metrics_batch"),
                # the sample-major copy the metrics read (issue 13; absent in older trees)
                (engine, "_sample_rows", "metrics_sample_rows")]
+    try:      # a batch's draws straight into the loop's layout (issue 13; absent in older trees)
+        from flexslew import _draws
+        targets.append((_draws, "gaussian_columns", "disturbance_draws"))
+    except ImportError:
+        pass
     targets = [t for t in targets if hasattr(t[0], t[1])]
     saved = [(obj, name, getattr(obj, name)) for obj, name, _ in targets]
     best = None

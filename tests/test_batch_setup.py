@@ -335,3 +335,51 @@ def test_batch_rows_equal_simulate_with_dispersed_plants():
         row = batch.row(i)
         for key in m:
             assert row[key] == m[key] or (math.isnan(row[key]) and math.isnan(m[key])), key
+
+
+def test_gaussian_columns_equal_numpy_per_sample():
+    """The batch's draws straight into the time-major array: column j = sample j's stream,
+    for groups of 8, a partial group, non-adjacent columns and another bit generator."""
+    from flexslew._draws import gaussian_columns
+
+    S, B = 3001, 19
+    seeds = [7 * j + 1 for j in range(B)]
+    rngs = [np.random.default_rng(s) for s in seeds]
+    rngs[5] = np.random.Generator(np.random.MT19937(5))
+    scales = [0.1 * (j + 1) for j in range(B)]
+    cols = [j for j in range(B) if j not in (2, 11)]
+    out = np.full((S, B), -7.0)
+    gaussian_columns(rngs, scales, out, cols)
+    for j in range(B):
+        if j in cols:
+            ref = (np.random.Generator(np.random.MT19937(5)) if j == 5
+                   else np.random.default_rng(seeds[j]))
+            assert out[:, j].tobytes() == (ref.standard_normal(S) * scales[j]).tobytes(), j
+            assert rngs[j].random() == ref.random()       # the stream continues as NumPy's
+        else:
+            assert (out[:, j] == -7.0).all()
+
+
+def test_batch_with_mixed_disturbances_equals_simulate():
+    """Gaussian held one sample (drawn into the column), held longer, sinusoid, none, with
+    sensor noise after the disturbance from the same generator: rows = single runs."""
+    import math
+
+    from flexslew import Disturbance, PIDAntiWindup, Sample, Sensors, simulate, simulate_batch
+
+    P = FlexibleSpacecraft.paper(2)
+    dists = [Disturbance.paper(), Disturbance(kind="gaussian", amplitude=0.05, hold=0.01),
+             Disturbance(kind="sinusoid", amplitude=0.02, frequency=3.0), Disturbance(),
+             Disturbance.paper(), Disturbance(kind="gaussian", amplitude=0.2)]
+    samples = [Sample(seed=3 + j, disturbance=d,
+                      sensors=Sensors(theta_noise=1e-5) if j % 2 else Sensors())
+               for j, d in enumerate(dists)]
+    c = PIDAntiWindup()
+    kw = dict(duration=2.0, dt=1e-3)
+    batch = simulate_batch(P, c, samples, **kw)
+    for i, s in enumerate(samples):
+        m = simulate(P, c, disturbance=s.disturbance, sensors=s.sensors, seed=s.seed,
+                     **kw).metrics()
+        row = batch.row(i)
+        for key in m:
+            assert row[key] == m[key] or (math.isnan(row[key]) and math.isnan(m[key])), key

@@ -35,3 +35,51 @@ def gaussian_fill(rng: np.random.Generator, out: np.ndarray, scale: float) -> np
     with np.errstate(over="ignore"):
         out *= scale
     return out
+
+
+#: Samples whose draws one compiled call writes together: 8 float64 of a row are one 64-byte
+#: cache line of the time-major array, written whole.
+GROUP = 8
+
+
+@njit(cache=True, nogil=True)
+def _fill8(g0, g1, g2, g3, g4, g5, g6, g7, scale, out, j0, count):
+    for i in range(out.shape[0]):
+        out[i, j0] = g0.standard_normal() * scale[0]
+        if count > 1:
+            out[i, j0 + 1] = g1.standard_normal() * scale[1]
+        if count > 2:
+            out[i, j0 + 2] = g2.standard_normal() * scale[2]
+        if count > 3:
+            out[i, j0 + 3] = g3.standard_normal() * scale[3]
+        if count > 4:
+            out[i, j0 + 4] = g4.standard_normal() * scale[4]
+        if count > 5:
+            out[i, j0 + 5] = g5.standard_normal() * scale[5]
+        if count > 6:
+            out[i, j0 + 6] = g6.standard_normal() * scale[6]
+        if count > 7:
+            out[i, j0 + 7] = g7.standard_normal() * scale[7]
+
+
+def gaussian_columns(rngs, scales, out: np.ndarray, cols) -> None:
+    """``out[:, j] = rngs[j].standard_normal(len(out)) * scales[j]`` for each ``j`` of
+    ``cols``: the draws of a batch straight into its time-major ``(steps, B)`` array (no
+    sample-major copy to transpose), each generator advanced as NumPy would. ``out`` a
+    C-ordered float64 array; generators not on PCG64 take NumPy's call."""
+    cols = [j for j in cols]
+    fast = [j for j in cols if type(rngs[j].bit_generator) is np.random.PCG64]
+    for j in cols:
+        if type(rngs[j].bit_generator) is not np.random.PCG64:
+            out[:, j] = gaussian_fill(rngs[j], np.empty(out.shape[0]), scales[j])
+    for k in range(0, len(fast), GROUP):
+        grp = fast[k:k + GROUP]
+        if grp != list(range(grp[0], grp[0] + len(grp))):     # not adjacent columns
+            for j in grp:
+                out[:, j] = gaussian_fill(rngs[j], np.empty(out.shape[0]), scales[j])
+            continue
+        g = [rngs[j] for j in grp]
+        g += [g[0]] * (GROUP - len(g))       # unused (count): any generator of the type
+        sc = np.zeros(GROUP)
+        sc[:len(grp)] = [float(scales[j]) for j in grp]
+        _fill8(*g, sc, out, grp[0], len(grp))

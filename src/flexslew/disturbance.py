@@ -95,14 +95,7 @@ class Disturbance:
         if not isinstance(rng, np.random.Generator):
             raise SimulationError(f"rng = {_short(rng)}: a Gaussian disturbance needs a "
                                   f"numpy.random.Generator (numpy.random.default_rng(seed))")
-        hold = dt if self.hold is None else self.hold
-        if hold >= steps * dt:
-            per = max(steps, 1)          # a hold as long as the run or longer: one draw throughout
-        else:
-            per = max(1, int(round(hold / dt)))
-            if abs(per * dt - hold) > 1e-9 * max(hold, dt):
-                raise SimulationError(f"disturbance hold = {hold}: must be a multiple of "
-                                      f"dt = {dt}")
+        per = self._held_samples(steps, dt)
         from ._draws import gaussian_fill     # NumPy's draws, compiled (the same stream)
         if per == 1:
             gaussian_fill(rng, res, self.amplitude)
@@ -110,7 +103,28 @@ class Disturbance:
             n = -(-steps // per)
             draws = gaussian_fill(rng, np.empty(n), self.amplitude)
             res[:] = np.repeat(draws, per)[:steps]
+        self._check_drawn(res)
+        return res
+
+    def draws_every_sample(self, steps: int, dt: float) -> bool:
+        """True when :meth:`sequence` is ``amplitude * rng.standard_normal(steps)``: a Gaussian
+        disturbance held one sample (a batch may draw it straight into its own layout, then
+        :meth:`_check_drawn`)."""
+        return (self.kind == "gaussian" and self.amplitude != 0.0
+                and self._held_samples(steps, dt) == 1)
+
+    def _held_samples(self, steps: int, dt: float) -> int:
+        """Samples each Gaussian draw is held (the hold period over ``dt``)."""
+        hold = dt if self.hold is None else self.hold
+        if hold >= steps * dt:
+            return max(steps, 1)         # a hold as long as the run or longer: one draw throughout
+        per = max(1, int(round(hold / dt)))
+        if abs(per * dt - hold) > 1e-9 * max(hold, dt):
+            raise SimulationError(f"disturbance hold = {hold}: must be a multiple of "
+                                  f"dt = {dt}")
+        return per
+
+    def _check_drawn(self, res) -> None:
         if not np.all(np.isfinite(res)):
             raise SimulationError(f"disturbance amplitude = {self.amplitude} N m: amplitude * "
                                   f"N(0, 1) overflows; give the standard deviation in N m")
-        return res

@@ -439,22 +439,29 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
     wdb = wdb.pop() if wdb else 0.0
     # sin(0 k dt) = 0 exactly: no D_B(t) term in any sample needs no sines
     sinDB = np.sin(wdb * np.arange(steps + 1) * dt) if wdb else np.zeros(steps + 1)
-    rows = np.empty((B, steps + 1))          # one contiguous row per sample, drawn in place
     has_noise = any(s.sensors.noisy for s in samples)
     nshape = (B, steps + 1) if has_noise else (B, 1)
     noise_th = np.zeros(nshape)
     noise_rt = np.zeros(nshape)
-    rngs = []
-    from ._draws import gaussian_fill
+    from ._draws import gaussian_columns, gaussian_fill
+    rngs = [np.random.default_rng(s.seed) for s in samples]
+    # the kernel reads time-major (steps + 1, B) arrays: a Gaussian disturbance held one
+    # sample is drawn straight into its column (NumPy's draws, compiled); any other is its
+    # sequence() copied in; each sample's noise is drawn after its disturbance, as before
+    dist = np.empty((steps + 1, B))
+    direct = [_draws_every_sample(s.disturbance, steps + 1, dt) for s in samples]
+    gaussian_columns(rngs, [s.disturbance.amplitude for s in samples], dist,
+                     [j for j in range(B) if direct[j]])
+    row = None
     for j, s in enumerate(samples):
-        rng = np.random.default_rng(s.seed)
-        rngs.append(rng)
-        s.disturbance.sequence(steps + 1, dt, rng, out=rows[j])
+        if direct[j]:
+            s.disturbance._check_drawn(dist[:, j])
+        else:
+            row = np.empty(steps + 1) if row is None else row
+            dist[:, j] = s.disturbance.sequence(steps + 1, dt, rngs[j], out=row)
         if has_noise and s.sensors.noisy:
-            gaussian_fill(rng, noise_th[j], s.sensors.theta_noise)   # NumPy's draws, compiled
-            gaussian_fill(rng, noise_rt[j], s.sensors.rate_noise)
-    # the kernel reads time-major (steps + 1, B) arrays: one transposed copy each
-    dist = np.ascontiguousarray(rows.T)
+            gaussian_fill(rngs[j], noise_th[j], s.sensors.theta_noise)
+            gaussian_fill(rngs[j], noise_rt[j], s.sensors.rate_noise)
     noise_th = np.ascontiguousarray(noise_th.T)
     noise_rt = np.ascontiguousarray(noise_rt.T)
     from . import _kernels
@@ -503,6 +510,15 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
                 status=status, dist=dist, umin=umin, umax=umax, metrics=mout,
                 active=None if io is None else dict(u=io[-2], y=io[-1]),
                 py_errors=py.errors if py is not None else [None] * B)
+
+
+def _draws_every_sample(disturbance, steps, dt) -> bool:
+    """``disturbance.draws_every_sample``; False for a disturbance whose ``sequence`` raises
+    (it then raises in the run's own order, sample by sample)."""
+    try:
+        return disturbance.draws_every_sample(steps, dt)
+    except SimulationError:
+        return False
 
 
 _SLOTS = itertools.count(1)
