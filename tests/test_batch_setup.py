@@ -358,6 +358,9 @@ def test_gaussian_columns_equal_numpy_per_sample():
             assert rngs[j].random() == ref.random()       # the stream continues as NumPy's
         else:
             assert (out[:, j] == -7.0).all()
+    one = np.empty((S, 1))                  # a single run's column: the array itself
+    gaussian_columns([np.random.default_rng(3)], [0.5], one, [0])
+    assert one[:, 0].tobytes() == (np.random.default_rng(3).standard_normal(S) * 0.5).tobytes()
 
 
 def test_batch_with_mixed_disturbances_equals_simulate():

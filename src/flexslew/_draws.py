@@ -7,6 +7,9 @@ afterwards are NumPy's bit for bit (``tests/test_batch_setup.py``); measured abo
 ``Generator.standard_normal(out=...)`` here, and it runs without the GIL. The product by
 ``scale`` is the one IEEE multiplication NumPy's ``out *= scale`` does.
 
+``gaussian_columns`` writes a batch's streams straight into the loop's time-major array, 8
+samples per compiled call (a single column: ``gaussian_fill``).
+
 Imports no flexslew module (the Numba cache is keyed on this file, docs/develop.md).
 """
 
@@ -74,9 +77,14 @@ def gaussian_columns(rngs, scales, out: np.ndarray, cols) -> None:
             out[:, j] = gaussian_fill(rngs[j], np.empty(out.shape[0]), scales[j])
     for k in range(0, len(fast), GROUP):
         grp = fast[k:k + GROUP]
-        if grp != list(range(grp[0], grp[0] + len(grp))):     # not adjacent columns
+        if len(grp) == 1 or grp != list(range(grp[0], grp[0] + len(grp))):
+            # one column (a single run: _fill8 is compiled for batches only), or not adjacent
             for j in grp:
-                out[:, j] = gaussian_fill(rngs[j], np.empty(out.shape[0]), scales[j])
+                col = out[:, j]
+                if col.flags.c_contiguous:          # B = 1: the column is the array
+                    gaussian_fill(rngs[j], col, scales[j])
+                else:
+                    col[:] = gaussian_fill(rngs[j], np.empty(out.shape[0]), scales[j])
             continue
         g = [rngs[j] for j in grp]
         g += [g[0]] * (GROUP - len(g))       # unused (count): any generator of the type
