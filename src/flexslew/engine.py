@@ -22,14 +22,14 @@ from ._cache import LRU, plant_key, reference_key, shaper_key
 from ._validate import _short, as_float, as_int
 from .actuator import Actuator, Sensors
 from .controllers import REGISTRY, Signals, kinds
-from .discretise import cached_modal_zoh
+from .discretise import cached_modal_zoh, cached_zoh_data, cached_zoh_stack
 from .disturbance import Disturbance
 from .errors import ControllerError, DivergenceError, ShaperError, ShortRunWarning, SimulationError
 from .metrics import METRIC_KEYS, RESIDUAL_AFTER, STEP_RELATIVE
 from .model import FlexibleSpacecraft
 from .reference import ReferenceModel
 from .result import PhysicalSeries, SharedSeries, SimResult
-from .uncertainty import Uncertainty
+from .uncertainty import Uncertainty, true_plant_stack
 
 __all__ = ["simulate", "simulate_batch", "Sample", "BatchResult", "steps_for", "COMMAND_MODES"]
 
@@ -396,10 +396,17 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
         check_active(active, nominal, controller)
     dt = float(dt)
     B = len(samples)
-    plants = [s.uncertainty.true_plant(nominal) for s in samples]
     nb = nominal.n_modes + 1
-    if any(p.n_modes != nominal.n_modes for p in plants):
-        raise SimulationError("every true plant of a batch must have the nominal's mode count")
+    # a batch (no appendage loop) needs only its true plants' matrices: as data, not objects
+    data = (true_plant_stack(nominal, [s.uncertainty for s in samples])
+            if B > 1 and active is None else None)
+    if data is None:
+        plants = [s.uncertainty.true_plant(nominal) for s in samples]
+        if any(p.n_modes != nominal.n_modes for p in plants):
+            raise SimulationError("every true plant of a batch must have the nominal's mode "
+                                  "count")
+    else:
+        plants = None
     lag = {s.actuator.lag for s in samples}
     rate = {s.actuator.rate_limit for s in samples}
     if len(lag) > 1 or len(rate) > 1:
@@ -411,10 +418,15 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
     Cth = np.empty((2 * nb, B))
     Crt = np.empty((2 * nb, B))
     Q = np.empty((2 * nb, 2 * nb, B))
-    zohs = []
-    for j, p in enumerate(plants):
-        z = cached_modal_zoh(p, dt)      # shared, read-only: copied into the batch arrays
-        zohs.append(z)
+    # shared, read-only: copied into the batch arrays (a batch's misses computed together)
+    if data is not None:
+        zohs = cached_zoh_data(
+            data["keys"], lambda js: tuple(data[f][js] for f in ("M", "C", "K", "K_qq", "J")),
+            dt, lambda: [cached_modal_zoh(p, dt)
+                         for p in [s.uncertainty.true_plant(nominal) for s in samples]])
+    else:
+        zohs = [cached_modal_zoh(plants[0], dt)] if B == 1 else cached_zoh_stack(plants, dt)
+    for j, z in enumerate(zohs):
         Phi[:, :, j], Gam[:, j], Cth[:, j], Crt[:, j], Q[:, :, j] = z.Phi, z.Gam, z.Cth, z.Crt, z.Q
     umin = np.array([s.actuator.limits[0] for s in samples])
     umax = np.array([s.actuator.limits[1] for s in samples])
@@ -427,21 +439,29 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
     wdb = wdb.pop() if wdb else 0.0
     # sin(0 k dt) = 0 exactly: no D_B(t) term in any sample needs no sines
     sinDB = np.sin(wdb * np.arange(steps + 1) * dt) if wdb else np.zeros(steps + 1)
-    rows = np.empty((B, steps + 1))          # one contiguous row per sample, drawn in place
     has_noise = any(s.sensors.noisy for s in samples)
     nshape = (B, steps + 1) if has_noise else (B, 1)
     noise_th = np.zeros(nshape)
     noise_rt = np.zeros(nshape)
-    rngs = []
+    from ._draws import gaussian_columns, gaussian_fill
+    rngs = [np.random.default_rng(s.seed) for s in samples]
+    # the kernel reads time-major (steps + 1, B) arrays: a Gaussian disturbance held one
+    # sample is drawn straight into its column (NumPy's draws, compiled); any other is its
+    # sequence() copied in; each sample's noise is drawn after its disturbance, as before
+    dist = np.empty((steps + 1, B))
+    direct = [_draws_every_sample(s.disturbance, steps + 1, dt) for s in samples]
+    gaussian_columns(rngs, [s.disturbance.amplitude for s in samples], dist,
+                     [j for j in range(B) if direct[j]])
+    row = None
     for j, s in enumerate(samples):
-        rng = np.random.default_rng(s.seed)
-        rngs.append(rng)
-        s.disturbance.sequence(steps + 1, dt, rng, out=rows[j])
+        if direct[j]:
+            s.disturbance._check_drawn(dist[:, j])
+        else:
+            row = np.empty(steps + 1) if row is None else row
+            dist[:, j] = s.disturbance.sequence(steps + 1, dt, rngs[j], out=row)
         if has_noise and s.sensors.noisy:
-            noise_th[j] = s.sensors.theta_noise * rng.standard_normal(steps + 1)
-            noise_rt[j] = s.sensors.rate_noise * rng.standard_normal(steps + 1)
-    # the kernel reads time-major (steps + 1, B) arrays: one transposed copy each
-    dist = np.ascontiguousarray(rows.T)
+            gaussian_fill(rngs[j], noise_th[j], s.sensors.theta_noise)
+            gaussian_fill(rngs[j], noise_rt[j], s.sensors.rate_noise)
     noise_th = np.ascontiguousarray(noise_th.T)
     noise_rt = np.ascontiguousarray(noise_rt.T)
     from . import _kernels
@@ -490,6 +510,15 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
                 status=status, dist=dist, umin=umin, umax=umax, metrics=mout,
                 active=None if io is None else dict(u=io[-2], y=io[-1]),
                 py_errors=py.errors if py is not None else [None] * B)
+
+
+def _draws_every_sample(disturbance, steps, dt) -> bool:
+    """``disturbance.draws_every_sample``; False for a disturbance whose ``sequence`` raises
+    (it then raises in the run's own order, sample by sample)."""
+    try:
+        return disturbance.draws_every_sample(steps, dt)
+    except SimulationError:
+        return False
 
 
 _SLOTS = itertools.count(1)
