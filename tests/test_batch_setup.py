@@ -69,8 +69,8 @@ def _reference_modal_zoh(plant: FlexibleSpacecraft, dt: float, forces=None):
     n1 = plant.n_modes + 1
     N = plant.n_modes
     M, C, K, b = plant.M, plant.C, plant.K, plant.b
-    lam, V = eigh(K, M)
-    order = np.argsort(lam)
+    lam, V = eigh(K, M, driver="gvd")     # SciPy's default for this problem, named: the stack
+    order = np.argsort(lam)                # makes the same LAPACK call (dsygvd)
     V = V[:, order]
     V[:, 0] = 0.0
     V[0, 0] = 1.0 / np.sqrt(plant.J)       # exact rigid mode: theta = 1/sqrt(J), q = 0

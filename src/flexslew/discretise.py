@@ -218,6 +218,20 @@ def _eigh_pencil(K: np.ndarray, M: np.ndarray):
     return w, v
 
 
+def _geev_lwork(n: int) -> int:
+    """``dgeev``'s workspace size for ``n``, as ``scipy.linalg.eig`` asks for it (SciPy's
+    private ``_compute_lwork``; on a SciPy without it, LAPACK's own query rounded up: the
+    workspace can change the rounding of the result, not its correctness)."""
+    try:
+        from scipy.linalg.lapack import _compute_lwork
+    except ImportError:                          # pragma: no cover (SciPy 1.17 has it)
+        work, info = _lapack("geev_lwork")(n, compute_vl=0, compute_vr=1)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"eig (geev) workspace query failed, info = {info}")
+        return max(1, int(np.ceil(np.float64(work.real))))
+    return _compute_lwork(_lapack("geev_lwork"), n, compute_vl=False, compute_vr=True)
+
+
 def _eig_real(A: np.ndarray):
     """``(wr, wi, vr)`` of ``scipy.linalg.eig(A)``'s LAPACK call (``dgeev``, right vectors,
     SciPy's workspace size): ``w = wr + i wi``; for ``wi[p] > 0`` the vector of ``w[p]`` is
@@ -227,9 +241,7 @@ def _eig_real(A: np.ndarray):
     n = A.shape[0]
     lw = _LAPACK.get(("geev_lwork", n))
     if lw is None:
-        from scipy.linalg.lapack import _compute_lwork
-        lw = _LAPACK[("geev_lwork", n)] = _compute_lwork(_lapack("geev_lwork"), n,
-                                                         compute_vl=False, compute_vr=True)
+        lw = _LAPACK[("geev_lwork", n)] = _geev_lwork(n)
     wr, wi, _, vr, info = _lapack("geev")(A, lwork=lw, compute_vl=0, compute_vr=1)
     if info != 0:
         raise np.linalg.LinAlgError(f"eig (geev) failed, info = {info}")
