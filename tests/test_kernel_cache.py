@@ -34,16 +34,27 @@ print(json.dumps({"file": flexslew.__file__, "max_torque": float(abs(r.torque).m
 """
 
 
-def test_kernel_file_imports_no_other_flexslew_module():
-    # Truth: the source itself. Inlined callees can only come from imported modules.
-    tree = ast.parse(KERNELS.read_text())
+def _imports(path: Path) -> set:
+    tree = ast.parse(path.read_text())
     imported = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom):
-            assert node.level == 0, f"relative import in _kernels.py: {ast.dump(node)}"
+            assert node.level == 0, f"relative import in {path.name}: {ast.dump(node)}"
             imported.add(node.module.split(".")[0])
         elif isinstance(node, ast.Import):
             imported.update(a.name.split(".")[0] for a in node.names)
+    return imported
+
+
+def test_draws_file_imports_no_other_flexslew_module():
+    # The second file of cached compiled code (the Gaussian draws): the same rule.
+    assert _imports(SRC / "_draws.py") <= {"__future__", "math", "numpy", "numba"}
+
+
+def test_kernel_file_imports_no_other_flexslew_module():
+    # Truth: the source itself. Inlined callees can only come from imported modules.
+    tree = ast.parse(KERNELS.read_text())
+    imported = _imports(KERNELS)
     assert imported <= {"__future__", "math", "numpy", "numba"}, imported
     inline = [n.name for n in tree.body if isinstance(n, ast.FunctionDef)
               and any("inline" in ast.unparse(d) for d in n.decorator_list)]
