@@ -484,7 +484,14 @@ def measure_kernel_split(repeat: int = 9, duration: float = DURATION) -> dict:
 
     plant = fs.FlexibleSpacecraft.paper()
     steps = int(round(duration / DT))
-    loops = {K.PID: K._single_pid, K.VSOFC: K._single_vsofc}
+    if hasattr(K, "_single_pid"):      # a baseline of one wrapper per law (before 7ba5ebc)
+        loops = {K.PID: K._single_pid, K.VSOFC: K._single_vsofc}
+        compiled_loop = lambda ctype, args: lambda *a: loops[ctype](*a)  # noqa: E731
+    else:                              # one dispatcher, the law literal: its compiled entry
+        def compiled_loop(ctype, args):
+            full = (ctype,) + args[:-1] + (0, False, args[-1])
+            entry = K._entry(K._single, full, (0, len(full) - 3, len(full) - 2))
+            return lambda *a: entry(ctype, *a[:-1], 0, False, a[-1])
 
     def cpu_best(fn):
         ts = []
@@ -511,9 +518,11 @@ def measure_kernel_split(repeat: int = 9, duration: float = DURATION) -> dict:
             status[:] = -1
             real(*a, **k)
 
+        run = compiled_loop(ctype, args)
+
         def loop():
             status[:] = -1
-            loops[ctype](*args[:2], xi0.copy(), *args[3:])
+            run(*args[:2], xi0.copy(), *args[3:])
 
         def energy():
             status[:] = -1

@@ -16,6 +16,11 @@ from numba.core.compiler_machinery import FunctionPass, register_pass
 from numba.core.ir_utils import build_definitions
 from numba.core.untyped_passes import IRProcessing
 
+try:                    # the type fingerprint Numba's dispatcher caches types on (C, private)
+    from numba._dispatcher import compute_fingerprint as _fingerprint
+except ImportError:     # pragma: no cover (a Numba without it: typeof, ~0.4 ms a call)
+    _fingerprint = None
+
 # controller codes
 PID = 0
 VSOFC = 1
@@ -896,13 +901,28 @@ def _entry(disp, args, literal):
     typed as literals (their values compiled in) and the others by their types: compiled (or
     read from the disk cache) on first use, then taken from a table. (Calling a dispatcher
     with ``literally`` arguments would re-run Numba's front end on every call to find them
-    literal: ~25 ms or more, measured.)"""
-    sig = tuple(types.literal(a) if i in literal else typeof(a) for i, a in enumerate(args))
-    key = (disp, sig)
+    literal: ~25 ms or more, measured.) The table is keyed on each argument's type
+    fingerprint, what Numba's own dispatcher keys its type cache on (0.2 us for the whole
+    call, where ``typeof`` of every argument took 0.4 ms: 8 ns per step of a 60 s run)."""
+    key = (disp,) + tuple((type(a), a) if i in literal else _arg_key(a)
+                          for i, a in enumerate(args))
     entry = _ENTRIES.get(key)
     if entry is None:
+        sig = tuple(types.literal(a) if i in literal else typeof(a)
+                    for i, a in enumerate(args))
         entry = _ENTRIES[key] = disp.compile(sig)
     return entry
+
+
+def _arg_key(a):
+    """A hashable stand-in for ``typeof(a)``: the type fingerprint (equal fingerprints, equal
+    Numba types), or the type itself where there is none (a user's functions)."""
+    if _fingerprint is not None:
+        try:
+            return _fingerprint(a)
+        except (NotImplementedError, TypeError, ValueError):
+            pass
+    return typeof(a)
 
 
 def no_io(n: int, steps: int, B: int):
