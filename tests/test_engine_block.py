@@ -67,7 +67,7 @@ def _fused_equals_metrics_pass(plant, controller, samples, phase, residual_after
     target = REF.target
     fused = _run(plant, controller, samples, reference=REF, shaper=paper_shaper(),
                  duration=4.0, dt=1e-3, record_xi=False, record="metrics",
-                 metrics=(target, residual_after))
+                 metrics=residual_after)
     assert fused["metrics"] is not None
     assert fused["outs"][0].shape == (1, len(samples))     # theta not recorded
     want = np.empty((len(samples), len(METRIC_KEYS)))

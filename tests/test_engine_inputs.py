@@ -149,6 +149,14 @@ def test_reference_of_wrong_type(value):
         _sim(reference=value)
 
 
+@pytest.mark.parametrize("value", ["x", 0, object()])
+def test_batch_reference_of_wrong_type(value):
+    # the batch's metrics target is read from the reference only after _run has checked it
+    with pytest.raises(SimulationError, match=r"^reference = .*must be a flexslew\.ReferenceModel"):
+        simulate_batch(FlexibleSpacecraft.paper(), PIDAntiWindup(), [Sample(seed=1), Sample(seed=2)],
+                       reference=value, duration=0.1, dt=1e-3)
+
+
 @pytest.mark.parametrize("samples, match", [
     ([0], r"^samples\[0\] = 0: must be a flexslew\.Sample"),
     ([Sample(), "x"], r"^samples\[1\] = 'x'"),

@@ -19,7 +19,7 @@ from dataclasses import fields
 
 import numpy as np
 
-__all__ = ["LRU", "disabled", "clear", "plant_key", "shaper_key", "reference_key"]
+__all__ = ["LRU", "disabled", "clear", "plant_key", "plant_data_key", "shaper_key", "reference_key"]
 
 _ENABLED = True
 _ALL: list = []
@@ -95,8 +95,14 @@ def plant_key(plant):
 
     if type(plant) is not FlexibleSpacecraft:
         return None
-    return ("plant", _f(plant._J), plant._delta.shape, plant._delta.tobytes(),
-            plant._Mqq.tobytes(), plant._Cqq.tobytes(), plant._Kqq.tobytes())
+    return plant_data_key(plant._J, plant._delta, plant._Mqq, plant._Cqq, plant._Kqq)
+
+
+def plant_data_key(J, delta, Mqq, Cqq, Kqq):
+    """:func:`plant_key` of the plant holding these values (a batch's true plants, built as
+    data: ``FlexibleSpacecraft.perturbed_stack``)."""
+    return ("plant", _f(J), delta.shape, delta.tobytes(), Mqq.tobytes(), Cqq.tobytes(),
+            Kqq.tobytes())
 
 
 def shaper_key(shaper):

@@ -70,10 +70,11 @@ def gaussian_columns(rngs, scales, out: np.ndarray, cols) -> None:
     ``cols``: the draws of a batch straight into its time-major ``(steps, B)`` array (no
     sample-major copy to transpose), each generator advanced as NumPy would. ``out`` a
     C-ordered float64 array; generators not on PCG64 take NumPy's call."""
-    cols = [j for j in cols]
-    fast = [j for j in cols if type(rngs[j].bit_generator) is np.random.PCG64]
+    fast = []
     for j in cols:
-        if type(rngs[j].bit_generator) is not np.random.PCG64:
+        if type(rngs[j].bit_generator) is np.random.PCG64:
+            fast.append(j)
+        else:
             out[:, j] = gaussian_fill(rngs[j], np.empty(out.shape[0]), scales[j])
     for k in range(0, len(fast), GROUP):
         grp = fast[k:k + GROUP]

@@ -917,12 +917,12 @@ def _entry(disp, args, literal):
 def _arg_key(a):
     """A hashable stand-in for ``typeof(a)``: the type fingerprint (equal fingerprints, equal
     Numba types), or the type itself where there is none (a user's functions)."""
-    if _fingerprint is not None:
-        try:
-            return _fingerprint(a)
-        except (NotImplementedError, TypeError, ValueError):
-            pass
-    return typeof(a)
+    if _fingerprint is None:
+        return typeof(a)
+    try:
+        return _fingerprint(a)
+    except (NotImplementedError, TypeError, ValueError):     # a value Numba cannot fingerprint
+        return typeof(a)
 
 
 def no_io(n: int, steps: int, B: int):

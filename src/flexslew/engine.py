@@ -384,9 +384,10 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
     and E: theta', T_c and the channels are (1, B) stand-ins the batch loop does not write;
     a single-run loop, B = 1 with ``record_xi``, and a Python controller, whose callback
     writes its channels, record everything). Internal: the callers pass a literal.
-    ``metrics = (target, residual_after)`` with ``record="metrics"``: where the block loop
-    runs the batch (``_kernels.block_loop``), today's ten metrics are accumulated in the loop
-    and nothing is recorded; returned as ``r["metrics"]`` (B, 10), else ``None``."""
+    ``metrics = residual_after`` with ``record="metrics"``: where the block loop runs the
+    batch (``_kernels.block_loop``), today's ten metrics (against ``_hold(command,
+    reference)``) are accumulated in the loop and nothing is recorded; returned as
+    ``r["metrics"]`` (B, 10), else ``None``."""
     if record not in ("all", "metrics"):
         raise SimulationError(f"record = {_short(record)}: must be 'all' or 'metrics'")
     steps, reference, ref, cp = _prepare_common(nominal, controller, reference, shaper,
@@ -497,7 +498,8 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
                              record_xi, status,
                              user=controller.user_law() if controller.code == _kernels.NUMBA
                              else None, io=io,
-                             metrics=(metrics[0], metrics[1], mout) if fused else None)
+                             metrics=(_hold(command, reference), float(metrics), mout)
+                             if fused else None)
     finally:
         if py is not None:
             _kernels.PY_RUNS.pop(py.slot, None)
@@ -852,11 +854,11 @@ def _batch_group(plant, controller, samples, idx, *, reference, shaper, duration
     # pass): the same arithmetic either way, faster than the phase form for one sample
     # with no extra metric, a block-loop batch accumulates today's ten in the loop and
     # records nothing (_run, metrics=)
-    target = _hold(command, ReferenceModel() if reference is None else reference)
     r = _run(plant, controller, samples, reference=reference, shaper=shaper,
              duration=duration, dt=dt, record_xi=len(samples) == 1, command=command,
              command_mode=mode, active=active, record="metrics" if lean else "all",
-             metrics=None if extra else (target, float(residual_after)))
+             metrics=None if extra else residual_after)
+    target = _hold(command, r["reference"])      # the reference as _run checked it
     # else today's ten metrics of every sample in one pass over the kernel's time-major
     # (steps + 1, B) series, the samples in the inner (contiguous) axis: the same compiled
     # formulas as a single run's (metrics_kernel is metrics_batch on one column) and as the

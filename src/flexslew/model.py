@@ -460,9 +460,9 @@ class FlexibleSpacecraft:
             return None
         if not (big < 1e300 and inv_err <= 1e-8 and (Minv[:, 0, 0] > 0).all()):
             return None
-        eye = np.eye(n).tobytes()
-        keys = [("plant", np.float64(J[j]).tobytes(), (n,), d[j].tobytes(), eye,
-                 Cqq[j].tobytes(), Kqq[j].tobytes()) for j in range(B)]
+        from ._cache import plant_data_key
+        eye = np.eye(n)
+        keys = [plant_data_key(J[j], d[j], eye, Cqq[j], Kqq[j]) for j in range(B)]
         return dict(J=J, coupling=d, M=M, C=C, K=K, K_qq=Kqq, keys=keys)
 
     def unconstrained_modes(self):
