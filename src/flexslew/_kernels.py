@@ -402,23 +402,65 @@ def _block(p0, p1, p2, p3, g0, g1, x0, x1, u):
 
 
 @njit(inline="always")
-def _advance(Phi, Gam, xi, b, s, u):
-    """The plant one sample on, modal block ``b`` of sample ``s``: the exact ZOH update."""
-    xi[2 * b, s], xi[2 * b + 1, s] = _block(Phi[b, 0, s], Phi[b, 1, s], Phi[b, 2, s],
-                                            Phi[b, 3, s], Gam[2 * b, s], Gam[2 * b + 1, s],
-                                            xi[2 * b, s], xi[2 * b + 1, s], u)
+def _block_next(p0, p1, p2, p3, g0, g1, c0, c1, d0, d1, x0, x1, u, th, rt):
+    """:func:`_block`, and the block's terms of the next sample's ``theta``, ``theta'``.
+
+    The free response ``v = [p0 p1; p2 p3] [x0; x1]`` is added to the outputs' partial sums
+    (``th + c0 v0 + c1 v1``, ``c`` the block's entries of ``C_theta``, ``d`` of ``C_theta'``);
+    the caller adds the input's part, ``theta_{k+1} = sum_i c_i v_i + (C_theta Gamma) u_k``
+    (:func:`_outputs` of ``Gamma``). That is ``C_theta xi_{k+1}``, reassociated: the sum over
+    the state no longer waits for ``u_k``, so only one product and one sum of it lie on the
+    step's chain of dependent operations (issue 13; it differs from the sum over
+    ``xi_{k+1}`` by rounding only, docs/develop.md). With the appendage inputs,
+    ``+ sum_a (C_theta G_a)_a u_a`` after that (:func:`_advance_io`, :func:`_io_gains`)."""
+    v0 = p0 * x0 + p1 * x1
+    v1 = p2 * x0 + p3 * x1
+    return v0 + g0 * u, v1 + g1 * u, th + c0 * v0 + c1 * v1, rt + d0 * v0 + d1 * v1
 
 
 @njit(inline="always")
-def _advance_io(Phi, Gam, Ga, ua, xi, b, s, u):
-    """:func:`_advance` with the appendage inputs: ``+ G_a u_a`` (their exact ZOH columns)."""
-    v0, v1 = _block(Phi[b, 0, s], Phi[b, 1, s], Phi[b, 2, s], Phi[b, 3, s], Gam[2 * b, s],
-                    Gam[2 * b + 1, s], xi[2 * b, s], xi[2 * b + 1, s], u)
+def _outputs(Cth, Crt, xi, s):
+    """``C_theta xi`` and ``C_theta' xi`` of run ``s``, summed in index order: the first sample's
+    ``theta``, ``theta'`` and (of ``Gamma``) the outputs' response to the input held over one
+    sample."""
+    th = 0.0
+    rt = 0.0
+    for i in range(xi.shape[0]):
+        th += Cth[i, s] * xi[i, s]
+        rt += Crt[i, s] * xi[i, s]
+    return th, rt
+
+
+@njit(inline="always")
+def _advance_io(Phi, Gam, Cth, Crt, Ga, ua, xi, b, s, u, th, rt):
+    """The plant one sample on, modal block ``b`` of sample ``s``, with the appendage inputs:
+    :func:`_block_next`, then ``+ G_a u_a`` (their exact ZOH columns); the outputs' partial
+    sums returned."""
+    i = 2 * b
+    v0, v1, th, rt = _block_next(Phi[b, 0, s], Phi[b, 1, s], Phi[b, 2, s], Phi[b, 3, s],
+                                 Gam[i, s], Gam[i + 1, s], Cth[i, s], Cth[i + 1, s], Crt[i, s],
+                                 Crt[i + 1, s], xi[i, s], xi[i + 1, s], u, th, rt)
     for a in range(Ga.shape[1]):
-        v0 += Ga[2 * b, a, s] * ua[a, s]
-        v1 += Ga[2 * b + 1, a, s] * ua[a, s]
-    xi[2 * b, s] = v0
-    xi[2 * b + 1, s] = v1
+        v0 += Ga[i, a, s] * ua[a, s]
+        v1 += Ga[i + 1, a, s] * ua[a, s]
+    xi[i, s] = v0
+    xi[i + 1, s] = v1
+    return th, rt
+
+
+@njit(inline="always")
+def _io_gains(Cth, Crt, Ga, s, gt, gr):
+    """``C_theta G_a`` and ``C_theta' G_a`` of run ``s`` into ``gt[:, s]``, ``gr[:, s]``, each
+    column of ``G_a`` summed in index order: the outputs' response to the appendage inputs held
+    over one sample (:func:`_block_next`)."""
+    for a in range(Ga.shape[1]):
+        t = 0.0
+        r = 0.0
+        for i in range(Ga.shape[0]):
+            t += Cth[i, s] * Ga[i, a, s]
+            r += Crt[i, s] * Ga[i, a, s]
+        gt[a, s] = t
+        gr[a, s] = r
 
 
 @njit(inline="always")
@@ -509,12 +551,14 @@ def _loop_single(ctype, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, 
         cr[i] = Crt[i, 0]
         x[i] = xi[i, 0]
     Tprev = 0.0
+    th, rt = _outputs(Cth, Crt, xi, 0)     # theta, theta' at k = 0; later: the plant step's
+    ht, hr = _outputs(Cth, Crt, Gam, 0)
+    gt = np.zeros((io[0].shape[1] if IO else 0, 1))
+    gr = np.zeros(gt.shape)
+    if IO:
+        _io_gains(Cth, Crt, io[0], 0, gt, gr)
     for k in range(steps + 1):
-        th = 0.0
-        rt = 0.0
         for i in range(n):
-            th += ct[i] * x[i]
-            rt += cr[i] * x[i]
             out_xi[k, i, 0] = x[i]
         if not (math.isfinite(th) and math.isfinite(rt)):
             status[0] = k
@@ -540,15 +584,25 @@ def _loop_single(ctype, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, 
         c0, c1 = _update(ctype, P, cp, xc, xn, 0, dt, ew, cw, es, cs, T, uc, e, absS, c0, c1,
                          user)
         u = _plant_input(d0, da, sinDB[k], T, dist[k, 0])
+        th = 0.0
+        rt = 0.0
         if IO:
             for b in range(nb):
-                _advance_io(Phi, Gam, io[0], io[13], x2, b, 0, u)
+                th, rt = _advance_io(Phi, Gam, Cth, Crt, io[0], io[13], x2, b, 0, u, th, rt)
+            th += ht * u
+            rt += hr * u
+            for a in range(gt.shape[0]):
+                th += gt[a, 0] * io[13][a, 0]
+                rt += gr[a, 0] * io[13][a, 0]
         else:
             for b in range(nb):
                 o = 4 * b
-                x[2 * b], x[2 * b + 1] = _block(ph[o], ph[o + 1], ph[o + 2], ph[o + 3],
-                                                g[2 * b], g[2 * b + 1], x[2 * b], x[2 * b + 1],
-                                                u)
+                i = 2 * b
+                x[i], x[i + 1], th, rt = _block_next(ph[o], ph[o + 1], ph[o + 2], ph[o + 3],
+                                                     g[i], g[i + 1], ct[i], ct[i + 1], cr[i],
+                                                     cr[i + 1], x[i], x[i + 1], u, th, rt)
+            th += ht * u
+            rt += hr * u
 
 
 def _loop_batch(ctype, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
@@ -584,16 +638,19 @@ def _loop_batch(ctype, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, 
     # metrics only (engine._run(record="metrics")): theta', T_c and the channels given as
     # (1, B) stand-ins are not recorded; theta, T and E always are
     rec_all = out_rt.shape[0] == steps + 1
+    ht_ = np.zeros(B)
+    hr_ = np.zeros(B)
+    gt = np.zeros((io[0].shape[1] if IO else 0, B))
+    gr = np.zeros(gt.shape)
+    for s in range(B):                  # theta, theta' at k = 0; later: the plant step's
+        th_[s], rt_[s] = _outputs(Cth, Crt, xi, s)
+        ht_[s], hr_[s] = _outputs(Cth, Crt, Gam, s)
+        if IO:
+            _io_gains(Cth, Crt, io[0], s, gt, gr)
     for k in range(steps + 1):
-        # --- outputs theta, theta' and energy E (linear in xi) --------------------------------
+        # --- energy E (the outputs theta, theta' are the plant step's) ------------------------
         for s in range(B):
-            th_[s] = 0.0
-            rt_[s] = 0.0
             E_[s] = 0.0
-        for i in range(n):
-            for s in range(B):
-                th_[s] += Cth[i, s] * xi[i, s]
-                rt_[s] += Crt[i, s] * xi[i, s]
         for r in range(r0, n):
             for s in range(B):
                 y_[s] = 0.0
@@ -701,14 +758,31 @@ def _loop_batch(ctype, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, 
         for s in range(B):
             u_[s] = _plant_input(db0[s], dbamp[s], sinDB[k], T_[s], dist[k, s])
         # --- plant: exact ZOH in modal blocks ------------------------------------------------
+        for s in range(B):
+            th_[s] = 0.0
+            rt_[s] = 0.0
         if IO:
             for b in range(nb):
                 for s in range(B):
-                    _advance_io(Phi, Gam, io[0], io[13], xi, b, s, u_[s])
+                    th_[s], rt_[s] = _advance_io(Phi, Gam, Cth, Crt, io[0], io[13], xi, b, s,
+                                                 u_[s], th_[s], rt_[s])
+            for s in range(B):
+                th_[s] += ht_[s] * u_[s]
+                rt_[s] += hr_[s] * u_[s]
+                for a in range(gt.shape[0]):
+                    th_[s] += gt[a, s] * io[13][a, s]
+                    rt_[s] += gr[a, s] * io[13][a, s]
         else:
             for b in range(nb):
+                i = 2 * b
                 for s in range(B):
-                    _advance(Phi, Gam, xi, b, s, u_[s])
+                    xi[i, s], xi[i + 1, s], th_[s], rt_[s] = _block_next(
+                        Phi[b, 0, s], Phi[b, 1, s], Phi[b, 2, s], Phi[b, 3, s], Gam[i, s],
+                        Gam[i + 1, s], Cth[i, s], Cth[i + 1, s], Crt[i, s], Crt[i + 1, s],
+                        xi[i, s], xi[i + 1, s], u_[s], th_[s], rt_[s])
+            for s in range(B):
+                th_[s] += ht_[s] * u_[s]
+                rt_[s] += hr_[s] * u_[s]
 
 
 def closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, xi0,
@@ -958,8 +1032,10 @@ def _block_rows(n, r0):
     """Row offsets of a block: state xi (n, from row 0), Phi (2n: the nb 2x2 blocks row-major),
     Gam, Cth, Crt (n each), R's rows r0..n-1 from the diagonal on, then one row per sample
     scalar (the law's states, the torque held, limits, D_B, status, this step's inputs and the
-    law's intermediate values), then the nine metric accumulators (from row ``A0``) and the
-    two saturation thresholds; the last is the number of rows."""
+    law's intermediate values), then the nine metric accumulators (from row ``A0``), the
+    two saturation thresholds, this step's ``theta``, ``theta'`` (from the last plant step,
+    :func:`_block_next`) and ``C_theta Gamma``, ``C_theta' Gamma``; the last is the number of
+    rows."""
     PHI = n
     GAM = PHI + 2 * n
     CTH = GAM + n
@@ -968,7 +1044,8 @@ def _block_rows(n, r0):
     C0 = RR + (n - r0) * (n - r0 + 1) // 2
     return (PHI, GAM, CTH, CRT, RR, C0, C0 + 1, C0 + 2, C0 + 3, C0 + 4, C0 + 5, C0 + 6,
             C0 + 7, C0 + 8, C0 + 9, C0 + 10, C0 + 11, C0 + 12, C0 + 13, C0 + 14, C0 + 15,
-            C0 + 16, C0 + 17, C0 + 18, C0 + 27, C0 + 28, C0 + 29)
+            C0 + 16, C0 + 17, C0 + 18, C0 + 27, C0 + 28, C0 + 29, C0 + 30, C0 + 31,
+            C0 + 32, C0 + 33)
 
 
 def _loop_block(ctype, n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp, hold, act,
@@ -984,7 +1061,7 @@ def _loop_block(ctype, n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp
     band, sg, i0 = _metrics_consts(dt, target, residual_after)
     a0 = _metrics_start()
     (PHI, GAM, CTH, CRT, RR, C0, C1, TP, UMIN, UMAX, DB0, DBA, ST, DI, NTH, NRT, TH, EN, EE,
-     ABSS, UC, KG, Z, A0, HIR, LOR, ROWS) = _block_rows(n, r0)
+     ABSS, UC, KG, Z, A0, HIR, LOR, THN, RTN, HT, HR, ROWS) = _block_rows(n, r0)
     P = _params(cp)
     beta = P[9]
     split = ctype == VSOFC and swc == SW_TANH
@@ -1019,6 +1096,10 @@ def _loop_block(ctype, n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp
             W[(o + np.uint64(A0 + q) * UB + s)] = a0[q]
         W[(o + np.uint64(HIR) * UB + s)] = umax[g] * (1.0 - 1e-9)
         W[(o + np.uint64(LOR) * UB + s)] = umin[g] * (1.0 - 1e-9)
+        W[(o + np.uint64(THN) * UB + s)], W[(o + np.uint64(RTN) * UB + s)] = _outputs(
+            Cth, Crt, xi, g)
+        W[(o + np.uint64(HT) * UB + s)], W[(o + np.uint64(HR) * UB + s)] = _outputs(
+            Cth, Crt, Gam, g)
     for k in range(steps + 1):
         rsk = rs[k]
         thmk = thm[k]
@@ -1041,11 +1122,8 @@ def _loop_block(ctype, n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp
             # outputs, energy, status and the law (up to tanh): vector code over the block
             for s_ in range(BLOCK):
                 s = np.uint64(s_)
-                th = 0.0
-                rt = 0.0
-                for i in range(n):
-                    th += W[(o + np.uint64(CTH + i) * UB + s)] * W[(o + np.uint64(i) * UB + s)]
-                    rt += W[(o + np.uint64(CRT + i) * UB + s)] * W[(o + np.uint64(i) * UB + s)]
+                th = W[(o + np.uint64(THN) * UB + s)]
+                rt = W[(o + np.uint64(RTN) * UB + s)]
                 E = 0.0
                 q = RR
                 for r in range(r0, n):
@@ -1111,12 +1189,20 @@ def _loop_block(ctype, n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp
                     W[(o + np.uint64(C1) * UB + s)] = c1
                     u = _plant_input(W[(o + np.uint64(DB0) * UB + s)], W[(o + np.uint64(DBA) * UB + s)], sk, T,
                                      W[(o + np.uint64(DI) * UB + s)])
+                    th = 0.0
+                    rt = 0.0
                     for b in range(n // 2):
-                        W[(o + np.uint64(2 * b) * UB + s)], W[(o + np.uint64(2 * b + 1) * UB + s)] = _block(
+                        (W[(o + np.uint64(2 * b) * UB + s)], W[(o + np.uint64(2 * b + 1) * UB + s)],
+                         th, rt) = _block_next(
                             W[(o + np.uint64(PHI + 4 * b) * UB + s)], W[(o + np.uint64(PHI + 4 * b + 1) * UB + s)],
                             W[(o + np.uint64(PHI + 4 * b + 2) * UB + s)], W[(o + np.uint64(PHI + 4 * b + 3) * UB + s)],
                             W[(o + np.uint64(GAM + 2 * b) * UB + s)], W[(o + np.uint64(GAM + 2 * b + 1) * UB + s)],
-                            W[(o + np.uint64(2 * b) * UB + s)], W[(o + np.uint64(2 * b + 1) * UB + s)], u)
+                            W[(o + np.uint64(CTH + 2 * b) * UB + s)], W[(o + np.uint64(CTH + 2 * b + 1) * UB + s)],
+                            W[(o + np.uint64(CRT + 2 * b) * UB + s)], W[(o + np.uint64(CRT + 2 * b + 1) * UB + s)],
+                            W[(o + np.uint64(2 * b) * UB + s)], W[(o + np.uint64(2 * b + 1) * UB + s)], u, th,
+                            rt)
+                    W[(o + np.uint64(THN) * UB + s)] = th + W[(o + np.uint64(HT) * UB + s)] * u
+                    W[(o + np.uint64(RTN) * UB + s)] = rt + W[(o + np.uint64(HR) * UB + s)] * u
             if not fused:
                 for s_ in range(BLOCK):
                     g = bl * BLOCK + s_
