@@ -245,6 +245,8 @@ def measure(short: float, repeat: int):
     # warm
     sim()
     res["flexslew_s"], r = best(sim, repeat, "flexslew")
+    # and with the energy series read (simulate defers its pass to the first read, issue 13)
+    res["flexslew_with_energy_s"], _ = best(lambda: sim().energy, repeat)
 
     # kernel alone: capture the arguments of the compiled call
     real = K.closed_loop
@@ -264,6 +266,11 @@ def measure(short: float, repeat: int):
         K.energy_series(a[31], R, r0, a[30], est)
     t_energy, _ = best(energy, 3 * repeat)
     res["energy_ns_per_step"] = t_energy / steps * 1e9
+    # simulate() defers the energy pass to the first read of SimResult.energy (issue 13, when
+    # no E can be non-finite): the kernel above then excludes it; this figure includes it
+    res["energy_deferred"] = akw.get("energy", True) is False
+    res["kernel_with_energy_ns_per_step"] = res["ns_per_step"] + (
+        res["energy_ns_per_step"] if res["energy_deferred"] else 0.0)
 
     # bare arithmetic
     z = modal_zoh(c["plant"], DT)
@@ -279,6 +286,8 @@ def measure(short: float, repeat: int):
     res["bare_closed_ns_per_step"] = t_closed / steps * 1e9
     res["kernel_over_bare"] = res["ns_per_step"] / res["bare_ns_per_step"]
     res["kernel_over_bare_closed"] = res["ns_per_step"] / res["bare_closed_ns_per_step"]
+    res["kernel_with_energy_over_bare"] = (res["kernel_with_energy_ns_per_step"]
+                                           / res["bare_ns_per_step"])
     res["simulate_ns_per_step"] = res["flexslew_s"] / steps * 1e9
     # the whole simulate() call against its compiled loop alone (issue 13: target <= 1.5)
     res["simulate_over_kernel"] = res["simulate_ns_per_step"] / res["ns_per_step"]
@@ -291,6 +300,9 @@ def measure(short: float, repeat: int):
     res["solve_ivp_s"], rk = best(rk_go, 2, "solve_ivp")
     res["speedup_vs_python_control"] = res["python_control_s"] / res["flexslew_s"]
     res["speedup_vs_solve_ivp"] = res["solve_ivp_s"] / res["flexslew_s"]
+    res["speedup_with_energy_vs_python_control"] = (res["python_control_s"]
+                                                    / res["flexslew_with_energy_s"])
+    res["speedup_with_energy_vs_solve_ivp"] = res["solve_ivp_s"] / res["flexslew_with_energy_s"]
     # CPU time (all threads): the machine is shared, wall time of the short flexslew run suffers
     # most from other processes (and from BLAS threads waiting for a core)
     res["cpu_s"] = dict(CPU)
@@ -592,6 +604,8 @@ def show(res):
     tb.add_row("flexslew simulate (warm)", f"{res['flexslew_s']:.4f}", "1",
                f"{e['flexslew_vs_continuous']['theta_rad']:.2e}",
                f"{e['flexslew_vs_continuous']['modal']:.2e}")
+    tb.add_row("flexslew simulate, energy read (warm)", f"{res['flexslew_with_energy_s']:.4f}",
+               "", "", "")
     tb.add_row("flexslew cold (fresh cache, new process)", f"{res['flexslew_cold_s']:.2f}", "",
                "", "")
     tb.add_row("flexslew cached start (new process)", f"{res['flexslew_cached_start_s']:.2f}",
@@ -615,13 +629,15 @@ def show(res):
               f"(first {si['horizon_s']:g} s only, disturbance and D_B(t) on): "
               f"theta {si['theta_rad']:.2e} rad, modal {si['modal']:.2e}")
     tk = Table(title="cost per step")
-    for col in ("kernel ns/step", "of which energy pass", "bare open-loop ns/step",
-                "kernel / bare", "bare closed-loop ns/step", "kernel / bare closed",
-                "simulate() ns/step"):
+    for col in ("kernel ns/step", "energy pass" + (" (deferred)" if res["energy_deferred"]
+                                                    else " (in the kernel)"),
+                "bare open-loop ns/step", "kernel / bare", "kernel + energy / bare",
+                "bare closed-loop ns/step", "kernel / bare closed", "simulate() ns/step"):
         tk.add_column(col, justify="right")
     tk.add_row(f"{res['ns_per_step']:.1f}", f"{res['energy_ns_per_step']:.1f}",
                f"{res['bare_ns_per_step']:.1f}",
-               f"{res['kernel_over_bare']:.1f}", f"{res['bare_closed_ns_per_step']:.1f}",
+               f"{res['kernel_over_bare']:.1f}", f"{res['kernel_with_energy_over_bare']:.1f}",
+               f"{res['bare_closed_ns_per_step']:.1f}",
                f"{res['kernel_over_bare_closed']:.1f}", f"{res['simulate_ns_per_step']:.1f}")
     con.print(tk)
     con.print(f"simulate() / kernel = {res['simulate_over_kernel']:.2f} (target <= 1.5); load "
@@ -634,9 +650,13 @@ def show(res):
         td.add_row(f"{row['dt_s']:g}", f"{row['theta_rad']:.3e}", f"{row['modal']:.3e}")
     td.add_row("fitted slope", f"{e['dt_slope_theta_rad']:.2f}", f"{e['dt_slope_modal']:.2f}")
     con.print(td)
-    targets = [("speedup vs python-control >= 300", res["speedup_vs_python_control"] >= 300),
-               ("speedup vs RK45 >= 600", res["speedup_vs_solve_ivp"] >= 600),
-               ("kernel within 2x of bare arithmetic", res["kernel_over_bare"] <= 2),
+    targets = [("speedup vs python-control >= 600 (issue 13)",
+                res["speedup_vs_python_control"] >= 600),
+               ("speedup vs RK45 >= 2000 (issue 13)", res["speedup_vs_solve_ivp"] >= 2000),
+               ("kernel within 2.5x of bare arithmetic (issue 13)",
+                res["kernel_over_bare"] <= 2.5),
+               ("simulate() within 1.5x of its kernel (issue 13)",
+                res["simulate_over_kernel"] <= 1.5),
                ("cached second start <= 1 s", res["flexslew_cached_start_s"] <= 1),
                ("sampled error <= 1e-9 rad", si["theta_rad"] <= 1e-9 and si["modal"] <= 1e-9)]
     for name, ok in targets:

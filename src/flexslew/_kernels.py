@@ -117,6 +117,53 @@ def energy_series(out_xi, R, r0, out_E, status):
                     break
 
 
+@njit(cache=True, nogil=True, fastmath={"reassoc"})
+def energy_bounded(out_xi, R, r0, status):
+    """Whether no ``E_k = |R xi_k|^2`` of run 0's recorded states (up to the loop's stop) can be
+    non-finite, so that the energy pass may wait until ``E`` is read (``engine.simulate``)
+    without moving the sample at which a run is marked diverged: true when
+    ``sum_r (sum_j |R_rj|)^2 * sum_k,i xi_k,i^2 <= 1e300``, which bounds every ``E_k`` (each
+    ``|y_r| <= sum_j |R_rj| max_i |xi_i|``; the margin to the largest double, 1.8e308, covers
+    any rounding). A non-finite state makes the sum NaN or inf: false. (``reassoc``: the sum
+    of squares is vectorised; its order moves only its last bits, never the answer.)"""
+    m = out_xi.shape[0]
+    n = R.shape[0]
+    last = m if status[0] < 0 else status[0]
+    ox = out_xi.reshape(out_xi.size)
+    ss = 0.0
+    for i in range(last * n):
+        ss += ox[i] * ox[i]
+    c = 0.0
+    for r in range(r0, n):
+        a = 0.0
+        for j in range(r, n):
+            a += abs(R[r, j, 0])
+        c += a * a
+    return c * ss <= 1e300
+
+
+def energy_of(out_xi, Q):
+    """The energy series ``E_k = xi_k^T Q xi_k`` of run 0's recorded states ``out_xi``
+    (m, n, 1) with ``Q`` (n, n, 1): :func:`energy_series`, as the single-run kernel computes it
+    (the same factor, :func:`energy_factor`): bit for bit the series ``closed_loop`` fills."""
+    R, r0 = energy_factor(Q)
+    E = np.empty((out_xi.shape[0], 1))
+    energy_series(out_xi, R, r0, E, np.full(1, -1, dtype=np.int64))
+    return E[:, 0]
+
+
+def energy_factor(Q):
+    """``R`` (n, n, B) with ``Q = R^T R`` per run (Cholesky) and ``r0``, its first row in use:
+    the rows of ``R`` stay zero along the null directions of ``Q`` (the rigid mode) and are
+    skipped."""
+    n, B = Q.shape[0], Q.shape[2]
+    R = np.zeros((n, n, B))
+    for s in range(B):
+        _gram_factor(Q[:, :, s], R[:, :, s])
+    used = np.flatnonzero(np.any(np.diagonal(R) != 0.0, axis=0))
+    return R, (int(used[0]) if used.size else n)
+
+
 @njit(cache=True, nogil=True)
 def _gram_factor(Q, R):
     """Upper-triangular ``R`` with ``R^T R = Q`` for symmetric positive semi-definite ``Q``.
@@ -790,7 +837,7 @@ def closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, xi0,
                 ctype, cp, umin, umax, lag_keep, rate_step,
                 db0, dbamp, dist, noise_th, noise_rt, has_noise,
                 out_th, out_rt, out_Tc, out_T, out_ch, out_E, out_xi, record_xi,
-                status, user=None, io=None, metrics=None):
+                status, user=None, io=None, metrics=None, energy=True):
     """Run ``steps`` controller samples for a batch of B plants.
 
     Phi (nb, 4, B) 2x2 blocks row-major, Gam (2nb, B): the exact ZOH update of each plant in
@@ -803,7 +850,10 @@ def closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, xi0,
     io: the appendage loop's arrays (flexslew.active, engine._io_arrays; see _io_step), or None.
     Outputs (steps+1, B); out_ch a tuple of three (steps+1, B) arrays: the controller's recorded
     channels (``_record``; a Python controller's are written by its callback); out_xi (steps+1, 2nb, B) when record_xi. status (B,): -1 ok, else
-    the sample index at which the state became non-finite. Metrics only (batch loop, B > 1):
+    the sample index at which the state became non-finite (or, in a single run, its energy).
+    ``energy=False`` (a single run): the energy pass is left to the caller (:func:`energy_of`)
+    when :func:`energy_bounded` shows that no ``E`` can be non-finite; returns whether
+    ``out_E`` was filled (always, but for that case). Metrics only (batch loop, B > 1):
     out_rt, out_Tc and the three out_ch given as (1, B) arrays are not written (theta, T, E
     are); a single run records everything. ``metrics = (target, residual_after, out)``, for a
     batch that :func:`block_loop` takes: today's ten metrics of every sample accumulated in the
@@ -848,6 +898,8 @@ def closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, xi0,
     if single:
         args = (sizes, (Phi, Gam, Cth, Crt), xi, ref, cp, hold, act, inp, state, outs, status)
         _call(single_loop, ctype, args, law, plain, io)
+        if not energy and energy_bounded(out_xi, R, r0, status):
+            return False
         energy_series(out_xi, R, r0, out_E, status)
     elif block_loop(ctype, B, record_xi, plain) and out_rt.shape[0] != steps + 1:
         # a metrics-only batch of a built-in law: the block loop (same bits, vectorised)
@@ -866,6 +918,7 @@ def closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, xi0,
         args = (sizes, r0, (Phi, Gam, Cth, Crt), R, xi, ref, cp, hold, act, inp, state, outs,
                 bool(record_xi), status)
         _call(batch_loop, ctype, args, law, plain, io)
+    return True
 
 
 def _call(loop, ctype, args, law, plain, io):
@@ -882,15 +935,9 @@ def _prepare(ctype, dt, Q, xi0, cp):
     """The modal state, the energy factor ``R`` (rows ``>= r0``), the filters' hold
     coefficients and the controller's initial state, for the loops. (Plain Python: a compiled
     copy cost more at the first run than all its calls.)"""
-    n, B = Q.shape[0], Q.shape[2]
+    B = Q.shape[2]
     xi = xi0.copy()
-    # Energy E = xi^T Q xi = |R xi|^2 with Q = R^T R (Cholesky; rows of R stay zero along the
-    # null directions of Q, the rigid mode, so they are skipped: rows r < r0).
-    R = np.zeros((n, n, B))
-    for s in range(B):
-        _gram_factor(Q[:, :, s], R[:, :, s])
-    used = np.flatnonzero(np.any(np.diagonal(R) != 0.0, axis=0))
-    r0 = int(used[0]) if used.size else n
+    R, r0 = energy_factor(Q)           # E = xi^T Q xi = |R xi|^2 (rows r >= r0)
     dt = float(dt)
     if ctype == VSOFC:
         ew, cw = hold_coefficients(float(cp[1]), dt)

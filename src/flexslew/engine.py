@@ -28,7 +28,7 @@ from .errors import ControllerError, DivergenceError, ShaperError, ShortRunWarni
 from .metrics import METRIC_KEYS, RESIDUAL_AFTER, STEP_RELATIVE
 from .model import FlexibleSpacecraft
 from .reference import ReferenceModel
-from .result import PhysicalSeries, SharedSeries, SimResult
+from .result import EnergySeries, PhysicalSeries, SharedSeries, SimResult
 from .uncertainty import Uncertainty, true_plant_stack
 
 __all__ = ["simulate", "simulate_batch", "Sample", "BatchResult", "steps_for", "COMMAND_MODES"]
@@ -377,7 +377,7 @@ def _prepare_common(nominal, controller, reference, shaper, duration, dt, comman
 
 def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, duration, dt,
          record_xi: bool, command=None, command_mode="reference_model", active=None,
-         record: str = "all", metrics=None):
+         record: str = "all", metrics=None, defer_energy=False):
     """Set up and run one compiled call for ``samples``.
 
     ``record``: ``"all"`` (every series) or ``"metrics"`` (a batch that reads only theta, T
@@ -387,7 +387,9 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
     ``metrics = residual_after`` with ``record="metrics"``: where the block loop runs the
     batch (``_kernels.block_loop``), today's ten metrics (against ``_hold(command,
     reference)``) are accumulated in the loop and nothing is recorded; returned as
-    ``r["metrics"]`` (B, 10), else ``None``."""
+    ``r["metrics"]`` (B, 10), else ``None``. ``defer_energy`` (a single run): the energy
+    pass may be left for the first read (``_kernels.closed_loop(energy=False)``);
+    ``r["energy_filled"]`` says whether ``E`` was computed."""
     if record not in ("all", "metrics"):
         raise SimulationError(f"record = {_short(record)}: must be 'all' or 'metrics'")
     steps, reference, ref, cp = _prepare_common(nominal, controller, reference, shaper,
@@ -490,7 +492,7 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
         cp[0] = py.slot
         _kernels.PY_RUNS[py.slot] = py
     try:
-        _kernels.closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, np.zeros((2 * nb, B)),
+        filled = _kernels.closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, np.zeros((2 * nb, B)),
                              ref["r_s"], ref["theta_m"], ref["theta_m_rate"], ref["T_m"], sinDB,
                              int(controller.code), cp, umin, umax, lag_keep, rate * dt,
                              db0, dbamp, dist, noise_th, noise_rt, has_noise,
@@ -499,7 +501,7 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
                              user=controller.user_law() if controller.code == _kernels.NUMBA
                              else None, io=io,
                              metrics=(_hold(command, reference), float(metrics), mout)
-                             if fused else None)
+                             if fused else None, energy=not defer_energy)
     finally:
         if py is not None:
             _kernels.PY_RUNS.pop(py.slot, None)
@@ -508,7 +510,8 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
     compat = [channels[n] if n in channels else np.broadcast_to(fill, (ml, B))
               for n, fill in (("S", math.nan), ("gamma", 0.0))]
     return dict(steps=steps, reference=reference, ref=ref, plants=plants, zohs=zohs,
-                outs=outs[:4] + compat + outs[4:], channels=channels, out_xi=out_xi,
+                outs=outs[:4] + compat + outs[4:], channels=channels, out_xi=out_xi, Q=Q,
+                energy_filled=filled,
                 status=status, dist=dist, umin=umin, umax=umax, metrics=mout,
                 active=None if io is None else dict(u=io[-2], y=io[-1]),
                 py_errors=py.errors if py is not None else [None] * B)
@@ -684,7 +687,7 @@ def simulate(plant: FlexibleSpacecraft, controller, *, reference: ReferenceModel
     _torque_check(command, shaper, reference, plant, [sample.actuator.limits], stacklevel=3)
     r = _run(plant, controller, [sample], reference=reference, shaper=shaper,
              duration=duration, dt=dt, record_xi=True, command=command, command_mode=mode,
-             active=active)
+             active=active, defer_energy=True)
     steps = r["steps"]
     if r["py_errors"][0] is not None:
         raise ControllerError(r["py_errors"][0])
@@ -703,6 +706,8 @@ def simulate(plant: FlexibleSpacecraft, controller, *, reference: ReferenceModel
                           np.ascontiguousarray(Tx[rows].T), n1 - 1)
     th, rt, Tc, T, S, g, E = (np.array(o[:, 0]) if i in (4, 5) else o[:, 0]
                               for i, o in enumerate(r["outs"]))
+    if not r["energy_filled"]:         # computed on first read (no E can be non-finite)
+        E = EnergySeries(r["out_xi"], r["Q"])
     t = _TIMES.get((steps, np.float64(dt).tobytes()) if steps <= REF_CACHE_STEPS else None,
                    lambda: np.arange(steps + 1) * dt)
     # the time grid and the reference arrays may be shared with other runs (the caches): the

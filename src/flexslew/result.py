@@ -31,6 +31,25 @@ class PhysicalSeries:
         return modal_to_physical(self.xi, np.ascontiguousarray(cols))
 
 
+class EnergySeries:
+    """The energy series ``E`` of a run, not yet computed: ``E_k = xi_k^T Q xi_k`` from the
+    recorded modal states ``xi`` (``(steps + 1, 2 nb, 1)``) and the run's form ``Q``
+    (``(2 nb, 2 nb, 1)``). The engine defers it only when no ``E_k`` can be non-finite
+    (``_kernels.energy_bounded``: the run's divergence check is unchanged); :class:`SimResult`
+    computes it on first read, bit for bit the series the kernel would have filled
+    (``_kernels.energy_of``)."""
+
+    __slots__ = ("xi", "Q")
+
+    def __init__(self, xi: np.ndarray, Q: np.ndarray):
+        self.xi, self.Q = xi, Q
+
+    def compute(self, which: str) -> np.ndarray:
+        from ._kernels import energy_of
+
+        return energy_of(self.xi, self.Q)
+
+
 class SharedSeries:
     """A series the run shares with the engine's caches (the time grid, the reference
     trajectory and the shaped command of runs with the same plant, reference, shaper and
@@ -78,11 +97,14 @@ class Channels(Mapping):
         return f"Channels({', '.join(self._d)})"
 
 
+_DEFERRED = (PhysicalSeries, EnergySeries, SharedSeries)
+
+
 class _Lazy:
     """A data descriptor for the fields the engine may fill lazily (``q``, ``q_rate``, the
-    time grid, the reference and the command): the value given to the constructor is kept; a
-    :class:`PhysicalSeries` or :class:`SharedSeries` is replaced by its array on the first
-    read."""
+    energy, the time grid, the reference and the command): the value given to the constructor
+    is kept; a :class:`PhysicalSeries`, :class:`EnergySeries` or :class:`SharedSeries` is
+    replaced by its array on the first read."""
 
     def __init__(self, name: str):
         self.name = name
@@ -92,7 +114,7 @@ class _Lazy:
             return self
         d = obj.__dict__
         v = d[self.name]
-        if isinstance(v, (PhysicalSeries, SharedSeries)):    # only the series read
+        if isinstance(v, _DEFERRED):    # only the series read
             v = d[self.name] = v.compute(self.name)
         return v
 
@@ -232,8 +254,9 @@ class SimResult:
                    for f in fields(self) if isinstance(getattr(self, f.name), np.ndarray))
 
 
-# lazy fields: the engine passes a PhysicalSeries (q, q_rate) or a SharedSeries (the time grid,
-# the reference, the command); any caller may pass arrays
-for _name in ("q", "q_rate", "t", "theta_ref", "theta_ref_rate", "torque_ref", "command"):
+# lazy fields: the engine passes a PhysicalSeries (q, q_rate), an EnergySeries (energy) or a
+# SharedSeries (the time grid, the reference, the command); any caller may pass arrays
+for _name in ("q", "q_rate", "energy", "t", "theta_ref", "theta_ref_rate", "torque_ref",
+              "command"):
     setattr(SimResult, _name, _Lazy(_name))
 del _name
