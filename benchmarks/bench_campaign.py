@@ -181,6 +181,12 @@ def main(argv=None):
             run.plant, run.controller, actuator=samples[0].actuator,
             disturbance=samples[0].disturbance, uncertainty=samples[0].uncertainty,
             sensors=samples[0].sensors, seed=samples[0].seed, **kw), 5)
+        # like with like: the batch computes every sample's energy and metrics; simulate
+        # defers its energy pass to the first read (issue 13), which metrics() makes
+        simm, simm_cpu = _best2(lambda: simulate(
+            run.plant, run.controller, actuator=samples[0].actuator,
+            disturbance=samples[0].disturbance, uncertainty=samples[0].uncertainty,
+            sensors=samples[0].sensors, seed=samples[0].seed, **kw).metrics(), 5)
         # each repeat on other samples (chunks 4, 5, 6 of the draws): new true plants, as in
         # a campaign, so that the ZOH cache (cached_modal_zoh) does not hit
         n_chunks = max(1, a.samples // C)
@@ -201,10 +207,13 @@ def main(argv=None):
     out["batch_per_sample_s"] = batch / C
     out["run_chunk_per_sample_s"] = chunk / C
     out["simulate_over_batch"] = sim / (batch / C)
+    out["simulate_metrics_per_sample_s"] = simm
+    out["simulate_metrics_over_batch"] = simm / (batch / C)
     out["simulate_per_sample_cpu_s"] = sim_cpu
     out["batch_per_sample_cpu_s"] = batch_cpu / C
     out["run_chunk_per_sample_cpu_s"] = chunk_cpu / C
     out["simulate_over_batch_cpu"] = sim_cpu / (batch_cpu / C)
+    out["simulate_metrics_over_batch_cpu"] = simm_cpu / (batch_cpu / C)
     out["zoh_setup_per_sample_s"] = zoh
     out["loop_and_rest_per_sample_s"] = batch / C - zoh - out["disturbance_draws_per_sample_s"]
     out["chunk_breakdown_cpu_s"] = breakdown

@@ -3,8 +3,8 @@
 ``simulate`` leaves ``E`` uncomputed only when ``_kernels.energy_bounded`` shows that no
 ``E_k`` of the run can be non-finite, so where a run is marked diverged does not move. Truths:
 the single-run kernel with its energy pass run at once (and the batch of one's metrics) for the
-values, bit for bit; the energy pass itself on extreme states for the bound; the batch row for a run whose
-energy overflows while its hub angle is still finite.
+values, bit for bit; the energy pass itself on extreme states for the bound; the batch row for a
+run whose energy overflows while its hub angle is still finite.
 """
 
 import dataclasses

@@ -130,8 +130,9 @@ class SimResult:
     (``(steps + 1, n_modes)``; computed from the recorded modal states on first read),
     ``torque_command``, ``torque`` (applied, N m), ``S`` (switching
     function; NaN for PID), ``gamma`` (compensator state), ``energy`` (``E = q'^T q' + q^T K_qq q``
-    over all modes of the true plant), the reference (``theta_ref``, ``theta_ref_rate``,
-    ``torque_ref``), the (shaped) ``command`` and the ``disturbance`` torque. ``t``, the
+    over all modes of the true plant; a ``simulate`` run computes it on first read), the
+    reference (``theta_ref``, ``theta_ref_rate``, ``torque_ref``), the (shaped) ``command`` and
+    the ``disturbance`` torque. ``t``, the
     reference and ``command`` of a ``simulate`` run are the result's own copies, made on
     first read from the engine's caches (:class:`SharedSeries`).
 
