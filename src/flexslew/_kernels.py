@@ -117,29 +117,22 @@ def energy_series(out_xi, R, r0, out_E, status):
                     break
 
 
-@njit(cache=True, nogil=True, fastmath={"reassoc"})
-def energy_bounded(out_xi, R, r0, status):
+def energy_bounded(out_xi, R, r0, status) -> bool:
     """Whether no ``E_k = |R xi_k|^2`` of run 0's recorded states (up to the loop's stop) can be
     non-finite, so that the energy pass may wait until ``E`` is read (``engine.simulate``)
     without moving the sample at which a run is marked diverged: true when
-    ``sum_r (sum_j |R_rj|)^2 * sum_k,i xi_k,i^2 <= 1e300``, which bounds every ``E_k`` (each
+    ``sum_r (sum_j |R_rj|)^2 * max_k,i |xi_k,i|^2 <= 1e300``, which bounds every ``E_k`` (each
     ``|y_r| <= sum_j |R_rj| max_i |xi_i|``; the margin to the largest double, 1.8e308, covers
-    any rounding). A non-finite state makes the sum NaN or inf: false. (``reassoc``: the sum
-    of squares is vectorised; its order moves only its last bits, never the answer.)"""
-    m = out_xi.shape[0]
-    n = R.shape[0]
-    last = m if status[0] < 0 else status[0]
-    ox = out_xi.reshape(out_xi.size)
-    ss = 0.0
-    for i in range(last * n):
-        ss += ox[i] * ox[i]
-    c = 0.0
-    for r in range(r0, n):
-        a = 0.0
-        for j in range(r, n):
-            a += abs(R[r, j, 0])
-        c += a * a
-    return c * ss <= 1e300
+    any rounding). A NaN state makes the maximum NaN, an infinite one inf: false. (Plain
+    NumPy, a maximum and a minimum over the states, 0.2 ms for the paper's 60 s run: nothing
+    to compile, no BLAS threads.)"""
+    last = out_xi.shape[0] if status[0] < 0 else int(status[0])
+    if last == 0:
+        return True
+    v = out_xi[:last].reshape(-1)
+    m = max(float(v.max()), -float(v.min()))
+    rows = np.abs(np.triu(R[r0:, :, 0], r0)).sum(axis=1)
+    return bool(float(rows @ rows) * m * m <= 1e300)
 
 
 def energy_of(out_xi, Q):
