@@ -436,14 +436,9 @@ def _actuate(uc, lo, hi, Tprev, rate_step, lag_keep):
 
 
 @njit(inline="always")
-def _block(p0, p1, p2, p3, g0, g1, x0, x1, u):
-    """One 2x2 modal block of the exact ZOH update: ``[p0 p1; p2 p3] [x0; x1] + [g0; g1] u``."""
-    return p0 * x0 + p1 * x1 + g0 * u, p2 * x0 + p3 * x1 + g1 * u
-
-
-@njit(inline="always")
 def _block_next(p0, p1, p2, p3, g0, g1, c0, c1, d0, d1, x0, x1, u, th, rt):
-    """:func:`_block`, and the block's terms of the next sample's ``theta``, ``theta'``.
+    """One 2x2 modal block of the exact ZOH update, ``[p0 p1; p2 p3] [x0; x1] + [g0; g1] u``,
+    and the block's terms of the next sample's ``theta``, ``theta'``.
 
     The free response ``v = [p0 p1; p2 p3] [x0; x1]`` is added to the outputs' partial sums
     (``th + c0 v0 + c1 v1``, ``c`` the block's entries of ``C_theta``, ``d`` of ``C_theta'``);
