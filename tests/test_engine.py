@@ -414,7 +414,7 @@ _MATRIX_ACTUATORS = {
 @pytest.mark.parametrize("controller", list(_MATRIX_CONTROLLERS), ids=list(_MATRIX_CONTROLLERS))
 def test_single_run_is_its_batch_row_for_every_option(controller, actuator):
     # Truth: the two loop forms call the same inlined law, actuator and plant step
-    # (_kernels._control/_actuate/_update/_advance), so every series of a single run equals its
+    # (_kernels._control/_actuate/_update/_block_next), so every series of a single run equals its
     # row of a batch bit for bit; the batch mixes sensor noise and D_B(t) on and off.
     from flexslew.engine import _run
     from flexslew.actuator import Sensors
