@@ -624,11 +624,6 @@ def _loop_single(ctype, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, 
         if IO:
             for b in range(nb):
                 th, rt = _advance_io(Phi, Gam, Cth, Crt, io[0], io[13], x2, b, 0, u, th, rt)
-            th += ht * u
-            rt += hr * u
-            for a in range(gt.shape[0]):
-                th += gt[a, 0] * io[13][a, 0]
-                rt += gr[a, 0] * io[13][a, 0]
         else:
             for b in range(nb):
                 o = 4 * b
@@ -636,8 +631,11 @@ def _loop_single(ctype, sizes, plant, xi, ref, cp, hold, act, inp, state, outs, 
                 x[i], x[i + 1], th, rt = _block_next(ph[o], ph[o + 1], ph[o + 2], ph[o + 3],
                                                      g[i], g[i + 1], ct[i], ct[i + 1], cr[i],
                                                      cr[i + 1], x[i], x[i + 1], u, th, rt)
-            th += ht * u
-            rt += hr * u
+        th += ht * u
+        rt += hr * u
+        for a in range(gt.shape[0]):       # the appendage inputs' share (none without IO)
+            th += gt[a, 0] * io[13][a, 0]
+            rt += gr[a, 0] * io[13][a, 0]
 
 
 def _loop_batch(ctype, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, outs, record_xi,
@@ -801,12 +799,6 @@ def _loop_batch(ctype, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, 
                 for s in range(B):
                     th_[s], rt_[s] = _advance_io(Phi, Gam, Cth, Crt, io[0], io[13], xi, b, s,
                                                  u_[s], th_[s], rt_[s])
-            for s in range(B):
-                th_[s] += ht_[s] * u_[s]
-                rt_[s] += hr_[s] * u_[s]
-                for a in range(gt.shape[0]):
-                    th_[s] += gt[a, s] * io[13][a, s]
-                    rt_[s] += gr[a, s] * io[13][a, s]
         else:
             for b in range(nb):
                 i = 2 * b
@@ -815,9 +807,12 @@ def _loop_batch(ctype, sizes, r0, plant, R, xi, ref, cp, hold, act, inp, state, 
                         Phi[b, 0, s], Phi[b, 1, s], Phi[b, 2, s], Phi[b, 3, s], Gam[i, s],
                         Gam[i + 1, s], Cth[i, s], Cth[i + 1, s], Crt[i, s], Crt[i + 1, s],
                         xi[i, s], xi[i + 1, s], u_[s], th_[s], rt_[s])
-            for s in range(B):
-                th_[s] += ht_[s] * u_[s]
-                rt_[s] += hr_[s] * u_[s]
+        for s in range(B):
+            th_[s] += ht_[s] * u_[s]
+            rt_[s] += hr_[s] * u_[s]
+            for a in range(gt.shape[0]):   # the appendage inputs' share (none without IO)
+                th_[s] += gt[a, s] * io[13][a, s]
+                rt_[s] += gr[a, s] * io[13][a, s]
 
 
 def closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, xi0,
