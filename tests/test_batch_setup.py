@@ -65,7 +65,7 @@ from flexslew.discretise import ModalZOH, _block_zoh, _check_nyquist, modal_zoh,
 
 def _reference_modal_zoh(plant: FlexibleSpacecraft, dt: float, forces=None):
     """The ZOH as discretise._modal_zoh computed it per plant before issue 13's stack (kept
-    verbatim: the unchanged path the stacked one must equal bit for bit)."""
+    verbatim, on scipy.linalg's eig and eigh: the stack must equal it to RTOL_SCIPY)."""
     n1 = plant.n_modes + 1
     N = plant.n_modes
     M, C, K, b = plant.M, plant.C, plant.K, plant.b
@@ -137,9 +137,22 @@ def _same(a, b):
     return a.shape == b.shape and a.tobytes() == b.tobytes()
 
 
-def _assert_zoh_equal(z, r):
+#: against the per-plant SciPy path: the stack makes the same LAPACK calls as scipy.linalg's
+#: eig/eigh and matched them bit for bit when it landed, but a SciPy release may change how
+#: they call LAPACK (workspace sizes, drivers), which moves the last bits of an eigenvector and
+#: not the ZOH. So: to 1e-10 of each array's largest entry (a wrong formula is off by O(1)).
+#: Bit for bit is kept where both sides are flexslew's own: a stack's rows = modal_zoh per plant.
+RTOL_SCIPY = 1e-10
+
+
+def _close(a, b):
+    return a.shape == b.shape and np.max(np.abs(a - b), initial=0.0) <= RTOL_SCIPY * max(
+        np.max(np.abs(b), initial=0.0), 1e-300)
+
+
+def _assert_zoh_equal(z, r, same=_close):
     for f in ("Phi", "Gam", "T", "Cth", "Crt", "Q"):
-        assert _same(getattr(z, f), getattr(r, f)), f
+        assert same(getattr(z, f), getattr(r, f)), f
 
 
 def _stack(plants, dt, forces=None, strided=False):
@@ -180,8 +193,8 @@ PLANTS = {
 @pytest.mark.parametrize("name", PLANTS)
 @pytest.mark.parametrize("dt", [1e-3, 7e-3, 1e-7])
 def test_modal_zoh_equals_the_per_plant_path(name, dt):
-    """modal_zoh (now a stack of one) = the unchanged per-plant code, bit for bit (dt = 1e-7:
-    |lambda dt| below SERIES_BELOW, the series branch of _block_zoh)."""
+    """modal_zoh (now a stack of one) = the per-plant code it replaced, to RTOL_SCIPY (dt =
+    1e-7: |lambda dt| below SERIES_BELOW, the series branch of _block_zoh)."""
     p = PLANTS[name]
     _assert_zoh_equal(modal_zoh(p, dt), _reference_modal_zoh(p, dt))
 
@@ -193,8 +206,10 @@ def test_stack_rows_equal_the_per_plant_path(B, strided):
     st = _stack(plants, 1e-3, strided=strided)
     for j, p in enumerate(plants):
         r = _reference_modal_zoh(p, 1e-3)
+        one = modal_zoh(p, 1e-3)
         for f in ("Phi", "Gam", "T", "Cth", "Crt", "Q"):
-            assert _same(st[f][j], getattr(r, f)), (j, f)
+            assert _same(st[f][j], getattr(one, f)), (j, f)      # a row = its single plant
+            assert _close(st[f][j], getattr(r, f)), (j, f)
 
 
 def test_stack_with_input_forces():
@@ -205,7 +220,8 @@ def test_stack_with_input_forces():
     st = _stack(plants, 1e-3, forces=F)
     for j, p in enumerate(plants):
         _, Gx = _reference_modal_zoh(p, 1e-3, F)
-        assert _same(st["Gx"][j], Gx)
+        assert _close(st["Gx"][j], Gx)
+        assert _same(st["Gx"][j], _stack([p], 1e-3, forces=F)["Gx"][0])
 
 
 @settings(max_examples=60, deadline=None)
@@ -216,8 +232,10 @@ def test_stack_equals_per_plant_path_over_plants(seed, n, dt):
     st = _stack(plants, dt)
     for j, p in enumerate(plants):
         r = _reference_modal_zoh(p, dt)
+        one = modal_zoh(p, dt)
         for f in ("Phi", "Gam", "T", "Cth", "Crt", "Q"):
-            assert _same(st[f][j], getattr(r, f)), (j, f)
+            assert _same(st[f][j], getattr(one, f)), (j, f)
+            assert _close(st[f][j], getattr(r, f)), (j, f)
 
 
 def test_stack_errors_as_the_per_plant_path():
@@ -297,6 +315,7 @@ def test_cached_zoh_data_equals_per_plant_zoh_and_shares_equal_plants():
                                                         ("M", "C", "K", "K_qq", "J")),
                          1e-3, lambda: pytest.fail("the stack should not fail"))
     for u, z in zip(us, zs):
+        _assert_zoh_equal(z, modal_zoh(u.true_plant(P), 1e-3), same=_same)
         _assert_zoh_equal(z, _reference_modal_zoh(u.true_plant(P), 1e-3))
     assert zs[3] is zs[8]                   # both the nominal plant: one object
 

@@ -90,14 +90,13 @@ def test_python_vsofc_equals_the_builtin_with_its_channels(registered):
     r = simulate(PLANT, PyVSOFC(), **kw)
     b = simulate(PLANT, VSOFC(compensator=True, switching="tanh"), **kw)
     assert np.max(np.abs(b.gamma)) > 1e-3                    # the compensator acts
+    # bit for bit: the Python step runs the compiled law's own tanh (_kernels._tanh.py_func)
     for name in ("theta", "torque", "S", "gamma"):
-        np.testing.assert_allclose(getattr(r, name), getattr(b, name), rtol=0, atol=1e-11,
-                                   err_msg=name)
+        np.testing.assert_array_equal(getattr(r, name), getattr(b, name), err_msg=name)
     # three channels from the callback, by name, as the compiled law records them
     assert list(r.channels) == list(b.channels) == ["S", "gamma", "w"]
     for name in b.channels:
-        np.testing.assert_allclose(r.channels[name], b.channels[name], rtol=0, atol=1e-11,
-                                   err_msg=name)
+        np.testing.assert_array_equal(r.channels[name], b.channels[name], err_msg=name)
 
 
 def test_batch_rows_equal_single_runs(registered):

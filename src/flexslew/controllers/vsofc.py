@@ -157,7 +157,8 @@ class VSOFC(Controller):
             1.0 / (1.0 - self.delta_B))
         z = S - gam if self.compensator else S
         if self.switching == "tanh":
-            sw = math.tanh(self.beta * z)
+            from .._kernels import _tanh      # the compiled law's own tanh, its Python source
+            sw = _tanh.py_func(self.beta * z)
         elif self.switching == "sat":
             v = (1.0 / self.phi) * z
             sw = 1.0 if v > 1.0 else (-1.0 if v < -1.0 else v)
