@@ -6,7 +6,8 @@ term is below 0.2 % of the result (<= 0.5 ulp + a few thousandths); the table br
 ``T + t S / (1 + T t)`` carries 0.5 ulp from ``T``, at most 2.5 ulps of the correction
 ``c = t S / (1 + T t)`` (``t``, ``S``, the product, ``1 + T t``, the quotient), which is at most
 half the result, and 0.5 ulp from the last sum: 0.5 + 1.25 + 0.5 = 2.25 ulp to first order.
-(Measured over 240 000 points: 1.52 ulp, at 0.12497; glibc's own tanh there: 1.17 ulp.)
+(Measured over 240 000 points: 1.52 ulp at most, at 0.12497. glibc's tanh: 1.17 ulp at most
+on the same points, 2.00 ulp at 0.22464065342713768.)
 """
 
 import math
@@ -75,10 +76,13 @@ def test_accuracy_over_a_grid_of_table_knots_edges_and_random_points():
     assert err.max() <= BOUND_ULP, (x[err.argmax()], err.max())
     small = x < 1 / 16
     assert err[small].max() <= TAYLOR_BOUND_ULP, (x[small][err[small].argmax()], err[small].max())
-    # the same points through the C library: a sanity check that the error measure is sound
-    # (glibc documents tanh to within 2 ulp on x86-64)
-    lib = np.array([_ulp_error(float(a), math.tanh(a)) for a in x[::50]])
-    assert lib.max() <= 2.0
+    # the error measure itself: the correctly rounded value is within 0.5 ulp, its neighbour
+    # one ulp further
+    for a in x[::400]:
+        r = float(_ctx.tanh(_ctx.mpf(float(a))))
+        if r not in (0.0, 1.0):
+            assert _ulp_error(float(a), r) <= 0.5
+            assert 0.5 <= _ulp_error(float(a), float(np.nextafter(r, 2.0))) <= 1.5
 
 
 def test_special_values():

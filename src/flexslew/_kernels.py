@@ -242,14 +242,18 @@ def _params(cp):
 
 
 # --- tanh without a call into the C library --------------------------------------------------
-# The VSOFC's tanh(beta z) sits on the loop's chain of dependent operations (torque -> plant step
-# -> theta -> law -> torque), and a call into libm also forces the loop's live registers to the
-# stack around it. This one is inlined: the addition formula on a table, |x| = b + r, b = j/16 (j = floor(16 |x|)), 0 <= r <
-# 1/16 exact (Sterbenz), tanh|x| = T + t S / (1 + T t), with T = tanh b, S = sech^2 b = 1 - T^2
-# from the table and t = tanh r from its Taylor series to r^11 (the next term is < 0.07 ulp).
-# All terms are >= 0: no cancellation. Measured against mpmath (tests/test_tanh.py): within
-# 1.35 ulp (glibc's tanh: 2 ulp); odd; |tanh| <= 1; 1 for |x| >= 19.1, where the exact value
-# rounds to 1. The table is the correctly rounded values (the test recomputes every entry).
+# The VSOFC's tanh(beta z) sits on the loop's chain of dependent operations (torque -> plant
+# step -> theta -> law -> torque): its latency is paid every step. glibc's tanh (expm1 and a
+# division inside the boundary layer) cost ~26 ns a step there; this one, inlined, ~3 ns
+# (benchmarks/README.md, "The kernel's own tanh"). Three branches on a = |x|:
+# - a < 1/16 (where the paper's law spends its slew): the Taylor series of tanh, to a^13, or
+#   to a^5 below 2^-10; no table, no division;
+# - a < 19.1: the addition formula, a = b + r, b = j/16 (j = floor(16 a)), 0 <= r < 1/16 exact
+#   (Sterbenz), tanh a = T + t S / (1 + T t), T = tanh b, S = sech^2 b from the table below
+#   (the correctly rounded values), t = tanh r by the series; all terms >= 0, no cancellation;
+# - beyond 19.1 the exact value rounds to 1.
+# Against mpmath (tests/test_tanh.py): within 1.52 ulp measured, 2.25 ulp bound (the test's
+# docstring); odd; |tanh| <= 1; non-decreasing up to one ulp.
 _TANH_TABLE = np.array([  # tanh(j/16), sech(j/16)^2, j = 0..305, interleaved
     0.0, 1.0, 0.062418746747512514, 0.9961039000544699,
     0.12435300177159621, 0.9845363309503934, 0.1853331999081395, 0.9656516050118096,
@@ -428,7 +432,7 @@ def _tanh_taylor(r):
 
 @njit(inline="always")
 def _tanh(x):
-    """``tanh(x)`` within 1.6 ulp, inlined (the table method above); NaN for NaN."""
+    """``tanh(x)`` within 2.25 ulp (1.52 measured), inlined (the method above); NaN for NaN."""
     a = abs(x)
     if a < 0.0625:                  # inside the VSOFC's boundary layer: no table, no division
         y = _tanh_taylor(a)
