@@ -14,6 +14,9 @@ Methods timed:
 - python-control ``input_output_response`` on the loop written as one ``nlsys`` (plant, reference
   model, controller states w and gamma; the shaped command as a function of t), default tolerances;
 - SciPy ``solve_ivp`` RK45 with ``max_step = 1 ms`` on the same right-hand side.
+Each baseline runs three times, each call between two best-of-5 timings of ``simulate``: the
+ratio of the best times, and the paired ratio (a call over ``simulate`` at the same moment,
+median of the three), which this shared machine's speed swings move less.
 
 Accuracy, like with like:
 (i) flexslew against the same sampled controller with the plant integrated by DOP853 (rtol 1e-12)
@@ -102,6 +105,25 @@ def best(fn, repeat, name=None):
     if name:
         CPU[name] = min(cs)
     return min(ts), out
+
+
+def paired(fn, ref, calls, name):
+    """``calls`` calls of ``fn``, each between two best-of-5 timings of ``ref``: the best time
+    of ``fn`` (CPU best under ``name``), its last output, and per call ``fn``'s time over the
+    mean of ``ref``'s two timings around it."""
+    ts, cs, ratios = [], [], []
+    out = None
+    for _ in range(calls):
+        before, _ = best(ref, 5)
+        c = time.process_time()
+        t = time.perf_counter()
+        out = fn()
+        ts.append(time.perf_counter() - t)
+        cs.append(time.process_time() - c)
+        after, _ = best(ref, 5)
+        ratios.append(ts[-1] / (0.5 * (before + after)))
+    CPU[name] = min(cs)
+    return min(ts), out, ratios
 
 
 # --- the continuous-time loop as one right-hand side (python-control and RK45) ------------------
@@ -293,11 +315,17 @@ def measure(short: float, repeat: int):
     res["simulate_over_kernel"] = res["simulate_ns_per_step"] / res["ns_per_step"]
     res["load_average"] = list(os.getloadavg())
 
-    # the baselines
+    # the baselines, each call between two timings of simulate (best of 5 each): the
+    # machine's speed moves by up to 2x over the tens of seconds a baseline takes, so the
+    # paired ratio (baseline / simulate at the same moment, median over the calls) is reported
+    # beside the ratio of the best times
     pc_go, n1 = run_python_control(c, t)
-    res["python_control_s"], pc = best(pc_go, 2, "python_control")
+    res["python_control_s"], pc, res["paired_vs_python_control"] = paired(
+        pc_go, sim, 3, "python_control")
     rk_go, _ = run_rk45(c, t)
-    res["solve_ivp_s"], rk = best(rk_go, 2, "solve_ivp")
+    res["solve_ivp_s"], rk, res["paired_vs_solve_ivp"] = paired(rk_go, sim, 3, "solve_ivp")
+    res["speedup_paired_vs_python_control"] = float(np.median(res["paired_vs_python_control"]))
+    res["speedup_paired_vs_solve_ivp"] = float(np.median(res["paired_vs_solve_ivp"]))
     res["speedup_vs_python_control"] = res["python_control_s"] / res["flexslew_s"]
     res["speedup_vs_solve_ivp"] = res["solve_ivp_s"] / res["flexslew_s"]
     res["speedup_with_energy_vs_python_control"] = (res["python_control_s"]
@@ -619,6 +647,9 @@ def show(res):
                f"{e['solve_ivp_vs_continuous']['theta_rad']:.2e}",
                f"{e['solve_ivp_vs_continuous']['modal']:.2e}")
     con.print(tb)
+    con.print("paired (each baseline call over simulate timed just before and after it, median "
+              f"of {len(res['paired_vs_solve_ivp'])}): x{res['speedup_paired_vs_python_control']:.0f}"
+              f" python-control, x{res['speedup_paired_vs_solve_ivp']:.0f} RK45")
     con.print(f"CPU time (all threads): flexslew {res['cpu_s']['flexslew']:.4f} s, python-control "
               f"{res['cpu_s']['python_control']:.2f} s (x{res['speedup_cpu_vs_python_control']:.0f}),"
               f" RK45 {res['cpu_s']['solve_ivp']:.2f} s (x{res['speedup_cpu_vs_solve_ivp']:.0f})")
@@ -653,6 +684,10 @@ def show(res):
     targets = [("speedup vs python-control >= 600 (issue 13)",
                 res["speedup_vs_python_control"] >= 600),
                ("speedup vs RK45 >= 2000 (issue 13)", res["speedup_vs_solve_ivp"] >= 2000),
+               ("paired: speedup vs python-control >= 600 (issue 13)",
+                res["speedup_paired_vs_python_control"] >= 600),
+               ("paired: speedup vs RK45 >= 2000 (issue 13)",
+                res["speedup_paired_vs_solve_ivp"] >= 2000),
                ("kernel within 2.5x of bare arithmetic (issue 13)",
                 res["kernel_over_bare"] <= 2.5),
                ("simulate() within 1.5x of its kernel (issue 13)",
