@@ -432,19 +432,24 @@ def _tanh_taylor(r):
 
 @njit(inline="always")
 def _tanh(x):
-    """``tanh(x)`` within 2.25 ulp (1.52 measured), inlined (the method above); NaN for NaN."""
+    """``tanh(x)`` within 2.25 ulp (1.52 measured), inlined (the method above); NaN for NaN.
+    One copy of the series serves both branches: the loops inline this at each law's call
+    site (the same bits and speed as a copy per branch, less code to compile)."""
     a = abs(x)
+    j = 0
     if a < 0.0625:                  # inside the VSOFC's boundary layer: no table, no division
-        y = _tanh_taylor(a)
+        r = a
     elif a < 19.1:
         j = int(a * 16.0)
-        t = _tanh_taylor(a - j * 0.0625)
-        T = _TANH_TABLE[2 * j]
-        y = T + t * _TANH_TABLE[2 * j + 1] / (1.0 + T * t)
+        r = a - j * 0.0625
     elif a != a:
         return x
     else:
-        y = 1.0
+        return math.copysign(1.0, x)
+    y = _tanh_taylor(r)
+    if j > 0:
+        T = _TANH_TABLE[2 * j]
+        y = T + y * _TANH_TABLE[2 * j + 1] / (1.0 + T * y)
     return math.copysign(y, x)
 
 
