@@ -1257,8 +1257,9 @@ def no_io(n: int, steps: int, B: int):
 # indexed with unsigned integers (no wrap-around of negative indices) at offsets that are
 # compile-time constants (the state size n, the energy's first row r0 and the law are literal
 # arguments: one compiled copy per combination used). LLVM then proves that no two rows
-# overlap and runs the whole step of a block as vector code. ``tanh`` (the C library's, for the
-# same bits as the single run) runs in a loop of its own between the law's two halves.
+# overlap and runs the whole step of a block as vector code. ``tanh`` (``_tanh``, as in the
+# single run) runs in a loop of its own between the law's two halves: its branches and table
+# lookup in the law's loop stopped the vectoriser (the batch ran 1.7x slower).
 # Each sample's operations are those of the single run, in the same order: a row of a block
 # run equals its single run bit for bit (tests/test_engine_block.py).
 BLOCK = 8
