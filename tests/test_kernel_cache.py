@@ -58,8 +58,8 @@ def test_kernel_file_imports_no_other_flexslew_module():
     assert imported <= {"__future__", "math", "numpy", "numba"}, imported
     inline = [n.name for n in tree.body if isinstance(n, ast.FunctionDef)
               and any("inline" in ast.unparse(d) for d in n.decorator_list)]
-    assert {"_control", "_update", "_actuate", "_block_next", "_advance_io", "_tanh",
-            "_tanh_taylor"} <= set(inline)
+    assert {"_control", "_update", "_actuate", "_block_next", "_advance_io",
+            "_tanh"} <= set(inline)
 
 
 def _run(pkg_parent: Path, cache: Path) -> dict:

@@ -418,23 +418,15 @@ _TANH_C13 = 21844.0 / 6081075.0
 
 
 @njit(inline="always")
-def _tanh_taylor(r):
-    """``tanh(r)`` for ``0 <= r < 1/16``: its Taylor series to ``r^13`` (Estrin's scheme; the
-    next term is below 2e-4 ulp), or to ``r^5`` for ``r < 2^-10`` (below 5e-4 ulp)."""
-    r2 = r * r
-    r3 = r * r2                     # off the chain of dependent operations: r + r^3 q
-    if r < 0.0009765625:
-        return r + r3 * (_TANH_C3 + r2 * _TANH_C5)
-    r4 = r2 * r2
-    return r + r3 * ((_TANH_C3 + r2 * _TANH_C5)
-                     + r4 * ((_TANH_C7 + r2 * _TANH_C9) + r4 * (_TANH_C11 + r2 * _TANH_C13)))
-
-
-@njit(inline="always")
 def _tanh(x):
     """``tanh(x)`` within 2.25 ulp (1.52 measured), inlined (the method above); NaN for NaN.
-    One copy of the series serves both branches: the loops inline this at each law's call
-    site (the same bits and speed as a copy per branch, less code to compile)."""
+
+    ``tanh(r)``, ``0 <= r < 1/16``, is its Taylor series to ``r^13`` (Estrin's scheme; the
+    next term is below 2e-4 ulp), or to ``r^5`` for ``r < 2^-10`` (below 5e-4 ulp). One copy
+    of it serves both branches, written here rather than in a function of its own: the loops
+    inline this at each law's call site, and every level of inlining re-runs Numba's passes
+    over the inlined code (a copy per branch or a nested function compiled slower, at the
+    same speed and bits)."""
     a = abs(x)
     j = 0
     if a < 0.0625:                  # inside the VSOFC's boundary layer: no table, no division
@@ -446,7 +438,14 @@ def _tanh(x):
         return x
     else:
         return math.copysign(1.0, x)
-    y = _tanh_taylor(r)
+    r2 = r * r
+    r3 = r * r2                     # off the chain of dependent operations: r + r^3 q
+    if r < 0.0009765625:
+        y = r + r3 * (_TANH_C3 + r2 * _TANH_C5)
+    else:
+        r4 = r2 * r2
+        y = r + r3 * ((_TANH_C3 + r2 * _TANH_C5)
+                      + r4 * ((_TANH_C7 + r2 * _TANH_C9) + r4 * (_TANH_C11 + r2 * _TANH_C13)))
     if j > 0:
         T = _TANH_TABLE[2 * j]
         y = T + y * _TANH_TABLE[2 * j + 1] / (1.0 + T * y)
