@@ -78,8 +78,9 @@ import dataclasses  # noqa: E402
 import numpy as np  # noqa: E402
 
 from flexslew import FlexibleSpacecraft, ReferenceModel, Actuator, Uncertainty, simulate  # noqa
-from flexslew.controllers import REGISTRY, Controller, Signals, get, kinds, register  # noqa: E402
+from flexslew.controllers import REGISTRY, Controller, get, kinds, register  # noqa: E402
 from flexslew.controllers.base import KERNEL_CODES  # noqa: E402
+from replay import replay  # noqa: E402  (tests/replay.py)
 
 
 def test_registry_holds_the_shipped_controllers():
@@ -172,17 +173,11 @@ def test_python_step_is_the_compiled_law(c):
     r = simulate(plant, c, reference=ReferenceModel(bandwidth=0.3, damping=1.0), duration=4.0,
                  dt=dt, actuator=Actuator(rate_limit=1.0), uncertainty=Uncertainty.paper(),
                  seed=2)
-    b_hat = plant.nominal_input_gain()
-    x = c.initial_state()
-    uc = np.empty(r.t.size)
+    uc, chs = replay(c, r, plant.nominal_input_gain(), dt)
     rec = np.full((r.t.size, max(len(c.channels), 1)), np.nan)
-    for k in range(r.t.size):
-        sig = Signals(np.array([r.theta[k], r.theta_rate[k]]), r.command[k], r.theta_ref[k],
-                      r.theta_ref_rate[k], r.torque_ref[k])
-        uc[k], ch = c.output(x, sig, b_hat, dt)
+    for k, ch in enumerate(chs):
         assert len(ch) == len(c.channels)
         rec[k, :len(ch)] = ch
-        x = c.update(x, sig, b_hat, uc[k], r.torque[k], dt)
     assert np.any(r.torque != r.torque_command)        # saturation or rate limit acted
     scale = np.max(np.abs(r.torque_command))
     np.testing.assert_allclose(uc, r.torque_command, rtol=0, atol=1e-12 * scale)

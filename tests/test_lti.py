@@ -12,8 +12,8 @@ control = pytest.importorskip("control")
 
 from flexslew import (Actuator, ControllerError, Disturbance, FlexibleSpacecraft,  # noqa: E402
                       ReferenceModel, Sample, Uncertainty, simulate, simulate_batch)
-from flexslew.controllers import (LTIController, Signals, lead_lag, lqr_rigid,  # noqa: E402
-                                  pd_notch)
+from flexslew.controllers import LTIController, lead_lag, lqr_rigid, pd_notch  # noqa: E402
+from replay import replay  # noqa: E402  (tests/replay.py)
 
 PLANT = FlexibleSpacecraft.paper()
 NO_DIST = Disturbance.none()
@@ -117,15 +117,8 @@ def test_lqr_gain_is_the_riccati_solution():
 
 
 def _replay(c, r):
-    b_hat = PLANT.nominal_input_gain()
-    x = c.initial_state()
-    uc = np.empty(r.t.size)
-    for k in range(r.t.size):
-        sig = Signals(np.array([r.theta[k], r.theta_rate[k]]), r.command[k], r.theta_ref[k],
-                      r.theta_ref_rate[k], r.torque_ref[k])
-        uc[k], ch = c.output(x, sig, b_hat, DT)
-        assert ch == ()
-        x = c.update(x, sig, b_hat, uc[k], r.torque[k], DT)
+    uc, chs = replay(c, r, PLANT.nominal_input_gain(), DT)
+    assert all(ch == () for ch in chs)
     return uc
 
 

@@ -121,20 +121,13 @@ def test_python_step_is_the_compiled_law(law):
     # Truth: the controller's own protocol step fed what the compiled loop recorded (open loop,
     # so a rounding difference cannot grow through the plant) gives the kernel's command and
     # channels at every sample, to 1e-12 of the command's scale.
-    from flexslew.controllers import Signals
+    from replay import replay          # tests/replay.py
     c = LAWS[law]
     dt = 1e-3
     r = simulate(PLANT, c, reference=REF, duration=4.0, dt=dt, actuator=Actuator(rate_limit=1.0),
                  uncertainty=Uncertainty.paper(), seed=2)
-    b_hat = PLANT.nominal_input_gain()
-    x = c.initial_state()
-    uc = np.empty(r.t.size)
-    rec = np.empty((r.t.size, 3))
-    for k in range(r.t.size):
-        sig = Signals(np.array([r.theta[k], r.theta_rate[k]]), r.command[k], r.theta_ref[k],
-                      r.theta_ref_rate[k], r.torque_ref[k])
-        uc[k], rec[k] = c.output(x, sig, b_hat, dt)
-        x = c.update(x, sig, b_hat, uc[k], r.torque[k], dt)
+    uc, chs = replay(c, r, PLANT.nominal_input_gain(), dt)
+    rec = np.array(chs, dtype=float).reshape(r.t.size, 3)
     assert np.any(r.torque != r.torque_command)
     scale = np.max(np.abs(r.torque_command))
     np.testing.assert_allclose(uc, r.torque_command, rtol=0, atol=1e-12 * scale)

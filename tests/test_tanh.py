@@ -136,7 +136,7 @@ def test_loop_switching_value_is_the_kernel_tanh(beta):
     # recorded signals, it gives the compiled loop's command bit for bit. The switching argument
     # visits all three branches (|beta z| < 2^-10, < 1/16, the table), each in >= 1 % of samples.
     from flexslew import FlexibleSpacecraft, ReferenceModel, VSOFC, simulate
-    from flexslew.controllers.base import Signals
+    from replay import replay          # tests/replay.py
 
     c = VSOFC(compensator=True, switching="tanh", beta=beta)
     plant = FlexibleSpacecraft.paper()
@@ -146,12 +146,5 @@ def test_loop_switching_value_is_the_kernel_tanh(beta):
     a = np.abs(beta * (r.S - r.gamma))
     for lo, hi in ((0.0, 2.0 ** -10), (2.0 ** -10, 1 / 16), (1 / 16, 19.1)):
         assert np.mean((a >= lo) & (a < hi)) >= 0.01, (lo, hi)
-    b_hat = plant.nominal_input_gain()
-    x = c.initial_state()
-    uc = np.empty(r.t.size)
-    for k in range(r.t.size):
-        sig = Signals(np.array([r.theta[k], r.theta_rate[k]]), r.command[k], r.theta_ref[k],
-                      r.theta_ref_rate[k], r.torque_ref[k])
-        uc[k], _ = c.output(x, sig, b_hat, dt)
-        x = c.update(x, sig, b_hat, uc[k], r.torque[k], dt)
+    uc, _ = replay(c, r, plant.nominal_input_gain(), dt)
     assert np.array_equal(uc, r.torque_command)
