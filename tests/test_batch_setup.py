@@ -382,6 +382,25 @@ def test_gaussian_columns_equal_numpy_per_sample():
     assert one[:, 0].tobytes() == (np.random.default_rng(3).standard_normal(S) * 0.5).tobytes()
 
 
+def test_batch_with_an_overflowing_draw_raises_the_single_runs_error():
+    """A Gaussian amplitude whose draws overflow (1e308 N m): the batch raises the error its
+    single run raises, wherever the sample stands among held and drawn disturbances (the drawn
+    columns are checked together, the error given in the samples' order)."""
+    from flexslew import Disturbance, PIDAntiWindup, Sample, simulate, simulate_batch
+
+    P = FlexibleSpacecraft.paper(2)
+    bad = Disturbance(kind="gaussian", amplitude=1e308)
+    held = Disturbance(kind="gaussian", amplitude=0.05, hold=0.01)
+    with pytest.raises(SimulationError) as want:
+        simulate(P, PIDAntiWindup(), disturbance=bad, seed=2, duration=0.5)
+    assert "overflows" in str(want.value)
+    for order in ([Disturbance.paper(), bad, held], [held, Disturbance.paper(), bad], [bad]):
+        samples = [Sample(seed=2 + j, disturbance=d) for j, d in enumerate(order)]
+        with pytest.raises(SimulationError) as got:
+            simulate_batch(P, PIDAntiWindup(), samples, duration=0.5)
+        assert str(got.value) == str(want.value)
+
+
 def test_batch_with_mixed_disturbances_equals_simulate():
     """Gaussian held one sample (drawn into the column), held longer, sinusoid, none, with
     sensor noise after the disturbance from the same generator: rows = single runs."""

@@ -455,10 +455,19 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
     direct = [_draws_every_sample(s.disturbance, steps + 1, dt) for s in samples]
     gaussian_columns(rngs, [s.disturbance.amplitude for s in samples], dist,
                      [j for j in range(B) if direct[j]])
+    # the drawn columns whose sum is finite hold only finite draws: one contiguous pass over
+    # the time-major array (0.036 ms a sample against 0.07 for each strided column checked on
+    # its own); the others are checked exactly, at their place in the samples' order (a
+    # finite column whose sum overflows passes that check; the sums of the columns filled
+    # below are not consulted)
+    if any(direct):
+        with np.errstate(all="ignore"):
+            finite = np.isfinite(dist.sum(axis=0))
     row = None
     for j, s in enumerate(samples):
         if direct[j]:
-            s.disturbance._check_drawn(dist[:, j])
+            if not finite[j]:
+                s.disturbance._check_drawn(dist[:, j])
         else:
             row = np.empty(steps + 1) if row is None else row
             dist[:, j] = s.disturbance.sequence(steps + 1, dt, rngs[j], out=row)
