@@ -92,3 +92,23 @@ def test_edited_inline_function_is_recompiled(tmp_path):
     edited = _run(pkg, cache)
     assert edited["max_torque"] == 0.25
     assert edited["misses"] >= 1
+
+
+def test_argument_key_falls_back_to_the_numba_type():
+    # Truth: Numba's typeof. _entry keys its table of compiled copies on _arg_key: the type
+    # fingerprint where Numba has one (equal for equal types, different otherwise), typeof
+    # for a value it cannot fingerprint (a user's @njit function, a tuple of them).
+    import numpy as np
+    from numba import njit, typeof
+
+    from flexslew import _kernels as K
+
+    @njit
+    def law(x):
+        return x
+
+    assert K._arg_key(np.zeros(3)) == K._arg_key(np.ones(7))
+    assert K._arg_key(np.zeros(3)) != K._arg_key(np.zeros((3, 1)))
+    assert K._arg_key(np.zeros(3)) != K._arg_key(np.zeros(3, dtype=np.int64))
+    for v in (law, (law, law)):
+        assert K._arg_key(v) == typeof(v)

@@ -244,7 +244,7 @@ def _params(cp):
 # --- tanh without a call into the C library --------------------------------------------------
 # The VSOFC's tanh(beta z) sits on the loop's chain of dependent operations (torque -> plant
 # step -> theta -> law -> torque): its latency is paid every step. glibc's tanh (expm1 and a
-# division inside the boundary layer) cost ~26 ns a step there; this one, inlined, ~3 ns
+# division inside the boundary layer) cost 25-30 ns a step there; this one, inlined, ~3 ns
 # (benchmarks/README.md, "The kernel's own tanh"). Three branches on a = |x|:
 # - a < 1/16 (where the paper's law spends its slew): the Taylor series of tanh, to a^13, or
 #   to a^5 below 2^-10; no table, no division;
@@ -1237,7 +1237,7 @@ def _arg_key(a):
         return typeof(a)
     try:
         return _fingerprint(a)
-    except (NotImplementedError, TypeError, ValueError):     # a value Numba cannot fingerprint
+    except NotImplementedError:     # what Numba raises for such a value: a dispatcher, a str
         return typeof(a)
 
 

@@ -501,16 +501,16 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
         cp[0] = py.slot
         _kernels.PY_RUNS[py.slot] = py
     try:
-        filled = _kernels.closed_loop(steps, dt, Phi, Gam, Cth, Crt, Q, np.zeros((2 * nb, B)),
-                             ref["r_s"], ref["theta_m"], ref["theta_m_rate"], ref["T_m"], sinDB,
-                             int(controller.code), cp, umin, umax, lag_keep, rate * dt,
-                             db0, dbamp, dist, noise_th, noise_rt, has_noise,
-                             *outs[:4], (out_ch[0], out_ch[1], out_ch[2]), outs[4], out_xi,
-                             record_xi, status,
-                             user=controller.user_law() if controller.code == _kernels.NUMBA
-                             else None, io=io,
-                             metrics=(_hold(command, reference), float(metrics), mout)
-                             if fused else None, energy=not defer_energy)
+        filled = _kernels.closed_loop(
+            steps, dt, Phi, Gam, Cth, Crt, Q, np.zeros((2 * nb, B)),
+            ref["r_s"], ref["theta_m"], ref["theta_m_rate"], ref["T_m"], sinDB,
+            int(controller.code), cp, umin, umax, lag_keep, rate * dt,
+            db0, dbamp, dist, noise_th, noise_rt, has_noise,
+            *outs[:4], (out_ch[0], out_ch[1], out_ch[2]), outs[4], out_xi,
+            record_xi, status,
+            user=controller.user_law() if controller.code == _kernels.NUMBA else None, io=io,
+            metrics=(_hold(command, reference), float(metrics), mout) if fused else None,
+            energy=not defer_energy)
     finally:
         if py is not None:
             _kernels.PY_RUNS.pop(py.slot, None)
