@@ -604,5 +604,11 @@ def test_sizing_beyond_the_float_range_is_a_value_or_a_clear_error():
     assert s.segments[0] == pytest.approx(Tj, rel=1e-12)
     assert s.peak_accel == pytest.approx(j * Tj, rel=1e-12)
     assert Versine.for_duration(1.0, 1e200).peak_accel == 0.0    # pi^2 A / (2 T^2) underflows
+    # found by the scenario fuzz: a cycloidal slew of 1e-300 s sampled NaN (inf * sin 0) at t = 0
+    for cls in (Versine, Cycloidal):
+        with pytest.raises(SimulationError, match=r"duration = 1e-300 s: too short .* overflows"):
+            cls.for_duration(math.radians(1.0), 1e-300)
+        c = cls.for_duration(math.radians(1.0), 1e-150)           # the peak 1e298: finite
+        assert all(np.all(np.isfinite(a)) for a in c.sample(np.linspace(0.0, 1.0, 5)))
     with pytest.raises(SimulationError, match="max_accel = 0.0: must be > 0"):
         BangBang.for_duration(1.0, 1e200)

@@ -290,6 +290,11 @@ class _Timed(_RestToRest):
         object.__setattr__(self, "duration", as_float(
             "duration", self.duration, error=_E, positive=self.angle != 0.0, nonnegative=True,
             hint="pass the manoeuvre time in s"))
+        if self.angle != 0.0 and not math.isfinite(self._peaks[1]):
+            # found by the scenario fuzz: a 1e-300 s cycloidal slew sampled NaN (inf * 0)
+            raise _E(f"duration = {self.duration!r} s: too short for an angle of "
+                     f"{abs(self.angle):.6g} rad, the peak acceleration {self._KA:.6g} |angle| / "
+                     f"duration^2 overflows; give a longer duration, or use a step")
 
     end_time = property(lambda self: self.duration)
 
@@ -311,7 +316,10 @@ class _Timed(_RestToRest):
     @property
     def _peaks(self):
         A, T = abs(self.angle), self.duration
-        return (0.0, 0.0) if A == 0.0 else (self._KR * A / T, self._KA * A / _square(T))
+        if A == 0.0:
+            return 0.0, 0.0
+        T2 = _square(T)           # 0.0 below 1.5e-162 s: the peak is then beyond the float range
+        return self._KR * A / T, (self._KA * A / T2 if T2 > 0.0 else math.inf)
 
 
 @dataclass(frozen=True)
