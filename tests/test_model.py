@@ -50,8 +50,16 @@ def secular_roots(J, delta, omega):
     return np.sqrt(out)
 
 
+def _separated(omega, gap=1e-6):
+    """Frequencies at least ``gap`` apart, relatively: the secular equation's brackets (one
+    root between consecutive omega_i^2, found by brentq inside them) need an interval wider
+    than their margin (found by hypothesis: 2.0 and 2 - 7.4e-13 left an empty bracket)."""
+    w = np.sort(omega)
+    return bool(np.all(np.diff(w) >= gap * w[1:]))
+
+
 plants = st.integers(1, 6).flatmap(lambda n: st.tuples(
-    st.lists(st.floats(0.5, 300.0), min_size=n, max_size=n, unique=True),
+    st.lists(st.floats(0.5, 300.0), min_size=n, max_size=n, unique=True).filter(_separated),
     st.lists(st.floats(0.01, 3.0), min_size=n, max_size=n),
     st.floats(1.05, 20.0)))
 
@@ -71,6 +79,14 @@ def _plant(spec):
 
 
 # --- eigenstructure -----------------------------------------------------------------------------
+def test_the_plant_strategy_refuses_near_repeated_frequencies():
+    # the filter refuses the pair hypothesis found (which the secular-equation truth cannot
+    # bracket: those plants are not covered by test_state_matrix_eigenvalues) and keeps an
+    # ordinary spread
+    assert not _separated([2.0, 1.9999999999992597])
+    assert _separated([0.5, 2.0, 300.0])
+
+
 @settings(max_examples=40, deadline=None)
 @given(plants)
 def test_state_matrix_eigenvalues(spec):

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 from ei_shape import ei_defects
 from flexslew.shaping import SHAPERS, Shaper, residual_phasor
+from flexslew.shaping._core import TIME_TOL
 
 NAMES = sorted(SHAPERS)
 FAST = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -116,6 +117,7 @@ def test_positive_shapers_never_amplify(d):
 
 @FAST
 @given(designs(zeta_cap=0.15), designs(zeta_cap=0.15))
+@example(("ei", 129.0, 0.0), ("zv", 129.0, 9.04127675535057e-06))    # impulses merged, below
 def test_convolution_cancels_every_mode_of_its_factors(d1, d2):
     # V of a convolution = product of the factors' V, so every factor's zero stays a zero and
     # an EI factor's hump is not raised (the other factor has V <= 1)
@@ -135,8 +137,13 @@ def test_convolution_cancels_every_mode_of_its_factors(d1, d2):
         # sum (found by hypothesis: ei3 at 0.05 rad/s times mzv at 211 rad/s, phases to 5e4
         # rad, differed by 1.8e-12)
         phase_tol = 8 * np.finfo(float).eps * omega * c.duration * np.abs(c.amplitudes).sum()
+        # and the convolution merges impulses closer than TIME_TOL (s, relative beyond 1 s):
+        # moving amplitude A by dt changes the residual by at most A omega dt (found by
+        # hypothesis: ei at 129 rad/s, zeta 0, times zv at 129 rad/s, zeta 9e-6, whose times
+        # differ from ei's by 1e-12 relative, differed by 1.4e-11)
+        merge_tol = omega * TIME_TOL * max(1.0, c.duration) * np.abs(c.amplitudes).sum()
         assert abs(v - own.residual_vibration(omega, zeta)
-                   * other.residual_vibration(omega, zeta)) <= 1e-12 + phase_tol
+                   * other.residual_vibration(omega, zeta)) <= 1e-12 + phase_tol + merge_tol
 
 
 @SLOW
