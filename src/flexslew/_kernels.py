@@ -1273,7 +1273,8 @@ UB = np.uint64(BLOCK)
 @njit(inline="always")
 def _block_rows(n, r0):
     """Row offsets of a block: state xi (n, from row 0), Phi (2n: the nb 2x2 blocks row-major),
-    Gam, Cth, Crt (n each), R's rows r0..n-1 from the diagonal on, then one row per sample
+    Gam, Cth, Crt (n each), R's rows r0..n-1 from the diagonal on, the energy bound's
+    weights ``w_r0 .. w_n-1`` (:func:`_energy_weight`), then one row per sample
     scalar (the law's states, the torque held, limits, D_B, status, this step's inputs and the
     law's intermediate values), then the nine metric accumulators (from row ``A0``), the
     two saturation thresholds, this step's ``theta``, ``theta'`` (from the last plant step,
@@ -1284,11 +1285,58 @@ def _block_rows(n, r0):
     CTH = GAM + n
     CRT = CTH + n
     RR = CRT + n
-    C0 = RR + (n - r0) * (n - r0 + 1) // 2
-    return (PHI, GAM, CTH, CRT, RR, C0, C0 + 1, C0 + 2, C0 + 3, C0 + 4, C0 + 5, C0 + 6,
+    DG = RR + (n - r0) * (n - r0 + 1) // 2
+    C0 = DG + (n - r0)
+    return (PHI, GAM, CTH, CRT, RR, DG, C0, C0 + 1, C0 + 2, C0 + 3, C0 + 4, C0 + 5, C0 + 6,
             C0 + 7, C0 + 8, C0 + 9, C0 + 10, C0 + 11, C0 + 12, C0 + 13, C0 + 14, C0 + 15,
             C0 + 16, C0 + 17, C0 + 18, C0 + 27, C0 + 28, C0 + 29, C0 + 30, C0 + 31,
             C0 + 32, C0 + 33)
+
+
+#: the slack of the energy bound (_energy_needed): the rounding of the exact E, of the weights
+#: and of the bound, at most (1 + 2^-53)^(8 n) (1 + 3e-10) < 1 + 1e-9 for states up to
+#: n = 10^5; ENERGY_FLOOR covers what underflow leaves (below 1e-600 in both sums: each is a
+#: sum of squares of sums, so an underflowed term's error is relative to the term it is in)
+ENERGY_SLACK = 1.0 + 1e-9
+ENERGY_FLOOR = 1e-290
+
+
+@njit(inline="always")
+def _energy_weight(R, r0, i, g):
+    """``w_i = sqrt(D_i)``, ``D_i = sum_j (|R|^T |R|)_ij = sum_r |R_ri| sum_j |R_rj|`` of run
+    ``g`` (rows ``r >= r0``, upper triangular): the weights of :func:`_energy_needed`'s
+    bound. A term ``|R_ri| sum_j |R_rj|`` that is not zero but below ``ENERGY_FLOOR`` (it
+    would lose digits to underflow; no plant's energy form has such an entry) makes ``w_i``
+    inf: that run's energy is then always computed."""
+    d = 0.0
+    for r in range(r0, i + 1):
+        c = 0.0
+        for j in range(r, R.shape[1]):
+            c += abs(R[r, j, g])
+        a = abs(R[r, i, g])
+        if a != 0.0 and a * c < ENERGY_FLOOR:
+            return math.inf
+        d += a * c
+    return math.sqrt(d)
+
+
+@njit(inline="always")
+def _energy_needed(bnd, peakE, resE, k, i0):
+    """Whether sample ``k``'s energy can move the peak-energy metrics (``peakE`` before the
+    residual window, ``resE`` in it, NaN until its first sample): 0 when ``bnd = sum_i (w_i
+    xi_i)^2`` (:func:`_energy_weight`) bounds it strictly below them, else 1.
+
+    The bound holds for the computed ``E = fl(|R xi|^2)``: ``|fl(y_r)| <= (1 + u)^n sum_j
+    |R_rj| |xi_j|``, so ``fl(E) <= (1 + u)^(3n) |xi|^T (|R|^T |R|) |xi|``, and ``2 |xi_i
+    xi_j| <= xi_i^2 + xi_j^2`` gives ``|xi|^T A |xi| <= sum_i (sum_j A_ij) xi_i^2`` for the
+    symmetric non-negative ``A = |R|^T |R|``; ``ENERGY_SLACK`` and ``ENERGY_FLOOR`` cover the
+    rounding and underflow (``w_i xi_i`` is formed before it is squared, as ``y_r`` is: an
+    ``xi_i^2`` that underflows would lose the bound when ``D_i`` is large). A skipped ``E``
+    is finite (it is below a finite metric) and smaller than both metrics, which are then
+    positive: reading it as 0.0 moves neither, nor the divergence check. NaN or inf anywhere:
+    needed."""
+    thr = peakE if k < i0 else resE
+    return 0 if bnd * ENERGY_SLACK + ENERGY_FLOOR < thr else 1
 
 
 def _loop_block(ctype, n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp, hold, act,
@@ -1303,7 +1351,7 @@ def _loop_block(ctype, n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp
     target, residual_after, mout = mp
     band, sg, i0 = _metrics_consts(dt, target, residual_after)
     a0 = _metrics_start()
-    (PHI, GAM, CTH, CRT, RR, C0, C1, TP, UMIN, UMAX, DB0, DBA, ST, DI, NTH, NRT, TH, EN, EE,
+    (PHI, GAM, CTH, CRT, RR, DG, C0, C1, TP, UMIN, UMAX, DB0, DBA, ST, DI, NTH, NRT, TH, EN, EE,
      ABSS, UC, KG, Z, A0, HIR, LOR, THN, RTN, HT, HR, ROWS) = _block_rows(n, r0)
     P = _params(cp)
     beta = P[9]
@@ -1328,6 +1376,8 @@ def _loop_block(ctype, n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp
             for j in range(r, n):
                 W[(o + np.uint64(q) * UB + s)] = R[r, j, g]
                 q += 1
+        for j in range(r0, n):
+            W[(o + np.uint64(DG + j - r0) * UB + s)] = _energy_weight(R, r0, j, g)
         W[(o + np.uint64(C0) * UB + s)] = c0_init
         W[(o + np.uint64(C1) * UB + s)] = c1_init
         W[(o + np.uint64(UMIN) * UB + s)] = umin[g]
@@ -1362,19 +1412,40 @@ def _loop_block(ctype, n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp
                     if has_noise:
                         W[(o + np.uint64(NTH) * UB + s)] = noise_th[k, g]
                         W[(o + np.uint64(NRT) * UB + s)] = noise_rt[k, g]
-            # outputs, energy, status and the law (up to tanh): vector code over the block
+            # the energy E = |R xi|^2: in the metrics-only loop, only where it can move a
+            # metric (_energy_needed); the others read 0.0, below any metric it could move
+            need = 1
+            if fused:
+                need = 0
+                for s_ in range(BLOCK):
+                    s = np.uint64(s_)
+                    bnd = 0.0
+                    for j in range(r0, n):
+                        t = W[(o + np.uint64(DG + j - r0) * UB + s)] * W[(o + np.uint64(j) * UB + s)]
+                        bnd += t * t
+                    need |= _energy_needed(bnd, W[(o + np.uint64(A0 + 6) * UB + s)],
+                                           W[(o + np.uint64(A0 + 7) * UB + s)], k, i0)
+            if need:
+                for s_ in range(BLOCK):
+                    s = np.uint64(s_)
+                    E = 0.0
+                    q = RR
+                    for r in range(r0, n):
+                        y = 0.0
+                        for j in range(r, n):
+                            y += W[(o + np.uint64(q) * UB + s)] * W[(o + np.uint64(j) * UB + s)]
+                            q += 1
+                        E += y * y
+                    W[(o + np.uint64(EN) * UB + s)] = E
+            else:
+                for s_ in range(BLOCK):
+                    W[(o + np.uint64(EN) * UB + np.uint64(s_))] = 0.0
+            # outputs, status and the law (up to tanh): vector code over the block
             for s_ in range(BLOCK):
                 s = np.uint64(s_)
                 th = W[(o + np.uint64(THN) * UB + s)]
                 rt = W[(o + np.uint64(RTN) * UB + s)]
-                E = 0.0
-                q = RR
-                for r in range(r0, n):
-                    y = 0.0
-                    for j in range(r, n):
-                        y += W[(o + np.uint64(q) * UB + s)] * W[(o + np.uint64(j) * UB + s)]
-                        q += 1
-                    E += y * y
+                E = W[(o + np.uint64(EN) * UB + s)]
                 st = W[(o + np.uint64(ST) * UB + s)]
                 bad = not (math.isfinite(th) and math.isfinite(rt) and math.isfinite(E))
                 W[(o + np.uint64(ST) * UB + s)] = kf if (st < 0.0 and bad) else st
@@ -1396,7 +1467,6 @@ def _loop_block(ctype, n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp
                 W[(o + np.uint64(EE) * UB + s)] = e
                 W[(o + np.uint64(ABSS) * UB + s)] = absS
                 W[(o + np.uint64(TH) * UB + s)] = th
-                W[(o + np.uint64(EN) * UB + s)] = E
             if split:
                 for s_ in range(BLOCK):
                     s = np.uint64(s_)
