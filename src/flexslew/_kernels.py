@@ -1393,6 +1393,13 @@ def _loop_block(ctype, n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp
             Cth, Crt, xi, g)
         W[(o + np.uint64(HT) * UB + s)], W[(o + np.uint64(HR) * UB + s)] = _outputs(
             Cth, Crt, Gam, g)
+    for g in range(B, nblk * BLOCK):
+        # the padding lanes' energy maxima (never written out) at inf: their E is never
+        # needed, so a partial block skips as a full one does
+        o = np.uint64((g // BLOCK) * ROWS * BLOCK)
+        s = np.uint64(g % BLOCK)
+        W[(o + np.uint64(A0 + 6) * UB + s)] = math.inf
+        W[(o + np.uint64(A0 + 7) * UB + s)] = math.inf
     for k in range(steps + 1):
         rsk = rs[k]
         thmk = thm[k]
