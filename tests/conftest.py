@@ -6,65 +6,25 @@ cannot depend on a random search's luck; locally the search stays random and rem
 found, which is how new failures are found (and then pinned as explicit tests).
 
 Parallel runs (``pytest -n ...``, pytest-xdist; the suite runs with ``-n auto --dist loadfile``
-by default, see ``pyproject.toml``): the workers are separate processes sharing Numba's on-disk
-cache (``src/flexslew/**/__pycache__``). Numba writes each data file and each index file
-atomically (a unique temporary file, then ``os.replace``), but adding an entry to a function's
-index is read-modify-write (``IndexDataCacheFile.save``: load the index, pick the first free
-data-file number, write the index, write the data). Two processes saving *different*
-signatures of one function at the same moment can both pick ``.1.nbc``; the index then names
-one signature's key and the data file may hold the other's code, which a later process would
-load for the wrong signature. ``_lock_numba_index_writes`` holds an exclusive ``flock`` on one
-lock file per cache directory around that read-modify-write in every test process, so the
-save is atomic between workers. (Same-signature saves need no lock: both write the same key and
-equivalent code. Loads need none: they read an index and a data file that are each replaced
-whole; a data file not yet written is a cache miss and a compile.) Subprocesses that tests
-start do not take the lock: what is left is a subprocess and a worker saving two signatures of
-one function within the same few milliseconds (in this suite three functions get two
-signatures: ``_kernels._py_output``, ``_kernels._py_update``, ``decimate._mark_extremes``).
+by default, see ``pyproject.toml``): the workers are separate processes sharing Numba's
+on-disk cache (``src/flexslew/**/__pycache__``). Every process that imports flexslew's
+compiled code updates the cache's indexes under a per-directory lock
+(``flexslew._numba_cache``: why, and what it covers, is in its docstring), and so do these
+workers, from the start (installed here, before any test compiles), and the subprocesses the
+tests start.
 """
 
-import contextlib
 import os
 
 from hypothesis import settings
+
+from flexslew._numba_cache import lock_index_writes
 
 settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
 if os.environ.get("CI"):
     settings.load_profile("ci")
 
-
-def _lock_numba_index_writes() -> None:
-    import fcntl
-
-    from numba.core import caching
-
-    cls = getattr(caching, "IndexDataCacheFile", None)
-    save = getattr(cls, "save", None)
-    if save is None or getattr(save, "_flexslew_locked", False):
-        # a Numba without this class or method (the bounds allow newer ones): nothing to wrap,
-        # and a parallel run is then as safe as that Numba's own cache makes it
-        return
-
-    def locked_save(self, key, data):
-        cache_path = getattr(self, "_cache_path", None)
-        if not isinstance(cache_path, str):
-            return save(self, key, data)
-        path = os.path.join(cache_path, "flexslew-index.lock")
-        with contextlib.ExitStack() as stack:
-            try:
-                fh = stack.enter_context(open(path, "a"))
-                fcntl.flock(fh, fcntl.LOCK_EX)
-            except OSError:
-                # no lock file possible here (read-only cache directory): Numba's own save
-                # then fails or succeeds exactly as without this wrapper
-                pass
-            return save(self, key, data)
-
-    locked_save._flexslew_locked = True
-    cls.save = locked_save
-
-
-_lock_numba_index_writes()
+lock_index_writes()
 
 
 #: The test files that take longest from a cold Numba cache (first-time compiles included),

@@ -34,28 +34,43 @@ print(json.dumps({"file": flexslew.__file__, "max_torque": float(abs(r.torque).m
 """
 
 
+#: what a file of cached compiled code may import: the standard and numerical libraries, and
+#: of flexslew only the cache-index lock (``_numba_cache``: no compiled code, so no inlined
+#: callee; it imports no flexslew module either, checked below)
+ALLOWED = {"__future__", "math", "numpy", "numba", "flexslew._numba_cache"}
+
+
 def _imports(path: Path) -> set:
+    # top-level names, except flexslew's modules, named whole
     tree = ast.parse(path.read_text())
     imported = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom):
             assert node.level == 0, f"relative import in {path.name}: {ast.dump(node)}"
-            imported.add(node.module.split(".")[0])
+            top = node.module.split(".")[0]
+            imported.add(node.module if top == "flexslew" else top)
         elif isinstance(node, ast.Import):
-            imported.update(a.name.split(".")[0] for a in node.names)
+            imported.update(a.name if a.name.split(".")[0] == "flexslew"
+                            else a.name.split(".")[0] for a in node.names)
     return imported
+
+
+def test_the_lock_module_imports_no_flexslew_module_and_compiles_nothing():
+    path = SRC / "_numba_cache.py"
+    assert not any(m.startswith("flexslew") for m in _imports(path))
+    assert "njit" not in path.read_text() and "@jit" not in path.read_text()
 
 
 def test_draws_file_imports_no_other_flexslew_module():
     # The second file of cached compiled code (the Gaussian draws): the same rule.
-    assert _imports(SRC / "_draws.py") <= {"__future__", "math", "numpy", "numba"}
+    assert _imports(SRC / "_draws.py") <= ALLOWED
 
 
 def test_kernel_file_imports_no_other_flexslew_module():
     # Truth: the source itself. Inlined callees can only come from imported modules.
     tree = ast.parse(KERNELS.read_text())
     imported = _imports(KERNELS)
-    assert imported <= {"__future__", "math", "numpy", "numba"}, imported
+    assert imported <= ALLOWED, imported
     inline = [n.name for n in tree.body if isinstance(n, ast.FunctionDef)
               and any("inline" in ast.unparse(d) for d in n.decorator_list)]
     assert {"_control", "_update", "_actuate", "_block_next", "_advance_io",

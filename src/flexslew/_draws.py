@@ -16,6 +16,10 @@ Imports no flexslew module (the Numba cache is keyed on this file, docs/develop.
 import numpy as np
 from numba import njit
 
+from flexslew._numba_cache import lock_index_writes
+
+lock_index_writes()     # this file's cache index updates atomic between processes
+
 
 @njit(cache=True, nogil=True)
 def _fill(rng, out, scale):

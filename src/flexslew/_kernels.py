@@ -21,6 +21,10 @@ try:                    # the type fingerprint Numba's dispatcher caches types o
 except ImportError:     # pragma: no cover (a Numba without it: typeof, ~0.4 ms a call)
     _fingerprint = None
 
+from flexslew._numba_cache import lock_index_writes
+
+lock_index_writes()     # this file's cache index updates atomic between processes
+
 # controller codes
 PID = 0
 VSOFC = 1

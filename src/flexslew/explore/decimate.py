@@ -16,6 +16,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from flexslew._numba_cache import lock_index_writes
+
+lock_index_writes()     # this file's cache index updates atomic between processes
+
 __all__ = ["minmax_decimate", "minmax_indices", "column_of", "column_runs"]
 
 

@@ -15,6 +15,10 @@ import math
 import numpy as np
 from numba import njit
 
+from flexslew._numba_cache import lock_index_writes
+
+lock_index_writes()     # this file's cache index updates atomic between processes
+
 PID = 0
 VSOFC = 1
 
