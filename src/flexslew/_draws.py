@@ -10,7 +10,8 @@ afterwards are NumPy's bit for bit (``tests/test_batch_setup.py``); measured abo
 ``gaussian_columns`` writes a batch's streams straight into the loop's time-major array, 8
 samples per compiled call (a single column: ``gaussian_fill``).
 
-Imports no flexslew module (the Numba cache is keyed on this file, docs/develop.md).
+Imports no flexslew module but the cache-index lock, which holds no compiled code (the Numba
+cache is keyed on this file, docs/develop.md).
 """
 
 import numpy as np
