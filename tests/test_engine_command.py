@@ -8,7 +8,8 @@ import pytest
 
 from flexslew import FlexibleSpacecraft
 from flexslew.actuator import Actuator
-from flexslew.command import (BangBang, SCurve, SineScan, Step, TorqueWarning, Versine, shaped)
+from flexslew.command import (BangBang, Cycloidal, SCurve, SineScan, Step, TorqueWarning, Versine,
+                              shaped)
 from flexslew.controllers import PIDAntiWindup, VSOFC
 from flexslew.engine import Sample, simulate, simulate_batch
 from flexslew.errors import SimulationError
@@ -138,6 +139,37 @@ def test_a_scan_has_no_step_metrics_but_absolute_ones():
         assert math.isnan(row[k])
     assert row["final_error_deg"] == pytest.approx(abs(math.degrees(r.theta[-1])), rel=1e-12)
     assert r.metrics("tracking_max_deg")["tracking_max_deg"] < 0.5
+
+
+@pytest.mark.parametrize("cmd", [SineScan(math.radians(5.0), 0.05, cycles=2),
+                                 Cycloidal(0.0, 20.0)], ids=["scan", "zero_slew"])
+def test_a_command_ending_at_zero_is_measured_against_zero_by_a_single_run_too(cmd):
+    # truth: the batch row (simulate_batch measures against the command's hold, 0 here). The
+    # single run's reference keeps its default target (a ReferenceModel cannot target 0), and
+    # its metrics measured against that 60 deg once (found by a red-team pass)
+    big = Actuator(torque_limit=0.5)
+    r = _run(VS, command=cmd, duration=260.0, actuator=big)
+    b = simulate_batch(PLANT, VS, [Sample(actuator=big)], duration=260.0, dt=DT, command=cmd)
+    assert r.hold == 0.0 and r.reference.target != 0.0
+    np.testing.assert_equal(r.metrics(), b.row(0))              # bit for bit, NaN equals NaN
+    np.testing.assert_equal(r.metrics(*METRIC_KEYS), b.row(0))
+    assert r.metrics()["final_error_deg"] == pytest.approx(abs(math.degrees(r.theta[-1])),
+                                                          rel=1e-12)
+    assert math.isnan(r.metrics()["overshoot_pct"])
+
+
+def test_metrics_of_another_command_measure_against_its_hold():
+    # truth: the definitions, from the recorded angle: |theta_N - hold| and the overshoot past
+    # the given command's final angle, not the run's
+    r = _run(PID)
+    for hold in (0.5, -1.0):
+        m = r.metrics(*METRIC_KEYS, command=Step(hold))
+        assert m["final_error_deg"] == pytest.approx(abs(math.degrees(r.theta[-1] - hold)),
+                                                     rel=1e-12)
+        peak = (r.theta * math.copysign(1.0, hold)).max()
+        assert m["overshoot_pct"] == pytest.approx(max(0.0, (peak - abs(hold)) / abs(hold) * 100),
+                                                   rel=1e-12, abs=1e-12)
+    np.testing.assert_equal(r.metrics(*METRIC_KEYS, command=Step(r.hold)), r.metrics())
 
 
 def test_torque_warning_before_the_run():

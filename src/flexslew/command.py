@@ -76,6 +76,13 @@ class Command(ABC):
         """Angle (rad) held after :attr:`end_time`; None if the command never ends."""
 
     @property
+    def hold(self) -> float:
+        """The angle (rad) the step metrics (final error, overshoot, settling) measure
+        against: :attr:`final`, or 0 for a command that never ends (a scan)."""
+        f = self.final
+        return 0.0 if f is None else float(f)
+
+    @property
     def breakpoints(self) -> tuple[float, ...]:
         """Times (s) where a piece starts or ends (theta, rate or accel may change law)."""
         return (0.0, float(self.end_time))

@@ -663,8 +663,9 @@ def simulate(plant: FlexibleSpacecraft, controller, *, reference: ReferenceModel
         feedforward); the VSOFC and LTI laws follow ``theta_m``, ``theta_m'`` and ``T_m``.
 
     With a command, ``result.manoeuvre`` is the (shaped) command and ``result.reference`` has
-    ``target`` = the command's final angle (the angle the step metrics measure against;
-    unchanged for a command that ends at 0, such as a scan).
+    ``target`` = the command's final angle (unchanged for a command that ends at 0, such as a
+    scan: a reference model cannot target 0); the step metrics measure against
+    ``result.hold``, the command's final angle (0 for a scan).
     active : flexslew.active.ActiveDamping, optional
         Appendage actuators, sensors and their law (PPF, velocity feedback), run beside the
         hub controller; ``SimResult.appendage_command`` / ``appendage_output`` record them.
@@ -741,12 +742,9 @@ def simulate(plant: FlexibleSpacecraft, controller, *, reference: ReferenceModel
 
 
 def _hold(command, reference) -> float:
-    """The angle the step metrics measure against: the command's final angle (0 for one
-    that never ends), or ``reference.target`` without a command."""
-    if command is None:
-        return reference.target
-    f = command.final
-    return 0.0 if f is None else float(f)
+    """The angle the step metrics measure against: the command's (``Command.hold``: its
+    final angle, 0 for one that never ends), or ``reference.target`` without a command."""
+    return reference.target if command is None else command.hold
 
 
 def _result_reference(reference, command):

@@ -168,7 +168,7 @@ def plot_result(result, path=None, title: str | None = None, *, dpi: int = DEFAU
     fig, ax = _figure(3, 2, figsize=(11, 7.5))
     a0, a1, a2 = ax[:, 0]
     b0, b1, b2 = ax[:, 1]
-    target = r.reference.target * _DEG
+    target = r.hold * _DEG             # what the step metrics measure against
     _line(a0, t, r.theta * _DEG, lw=1.2, label=r"$\theta$")
     _line(a0, t, r.theta_ref * _DEG, "--", lw=1.0, label=r"reference $\theta_m$")
     a0.axhline(target, color="0.6", lw=0.8, ls=":", label=f"target {target:g}°")
@@ -215,7 +215,7 @@ _QUANTITIES = {
     "energy": ("energy $E$ [J] (log scale)", lambda r: r.energy, True),
     "torque": ("applied torque [N m]", lambda r: r.torque, False),
     "theta": ("hub angle [deg]", lambda r: r.theta * _DEG, False),
-    "error": ("|θ - target| [deg]", lambda r: np.abs(r.theta - r.reference.target) * _DEG, True),
+    "error": ("|θ - target| [deg]", lambda r: np.abs(r.theta - r.hold) * _DEG, True),
 }
 
 

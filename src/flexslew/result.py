@@ -202,16 +202,29 @@ class SimResult:
         """
         if not keys and command is None and not params:
             return compute_metrics(self.theta, self.torque, self.energy, self.dt,
-                                   self.reference.target, self.actuator.limits,
-                                   self.residual_after)
+                                   self._hold(), self.actuator.limits, self.residual_after)
         return self._metrics(keys or METRIC_KEYS, params, command=command, strict=True)
+
+    @property
+    def hold(self) -> float:
+        """The angle (rad) the step metrics (final error, overshoot, settling) measure against:
+        the run's :attr:`manoeuvre`'s (``Command.hold``: its final angle, 0 for a scan), else
+        ``reference.target``; as ``simulate_batch`` measures the same run."""
+        return self._hold()
+
+    def _hold(self, command=None) -> float:
+        """:attr:`hold`, or that of ``command`` when one is given to :meth:`metrics`."""
+        cmd = command if command is not None else self.manoeuvre
+        return self.reference.target if cmd is None else cmd.hold
 
     def _metrics(self, keys, params, *, command=None, strict=True) -> dict:
         from .metrics import get_metric, run_inputs
 
         needed = {n for k in keys for n in get_metric(k).needs}
+        if command is not None:
+            run_inputs(command)         # not a Command: refused here, naming it
         series = {n: getattr(self, n) for n in needed & set(self.SERIES)}
-        series.update(dt=self.dt, target=self.reference.target, limits=self.actuator.limits)
+        series.update(dt=self.dt, target=self._hold(command), limits=self.actuator.limits)
         run = {"residual_after_s": self.residual_after}
         if command is None:
             run.update(run_inputs(self._manoeuvre()))
