@@ -158,6 +158,13 @@ def test_rigid_spacecraft_with_wheels_is_the_delta_zero_case():
     (dict(duration=1.0005), ["multiple of dt"]),
     (dict(q0=[1.0, 1.0, 0.0, 0.0]), ["q0", "unit quaternion"]),
     (dict(disturbance=np.zeros((5, 3))), ["disturbance", "shape"]),
+    # found by a red-team pass: these gave raw tracebacks, or were read as numbers
+    (dict(disturbance="x"), ["disturbance", "N m"]),
+    (dict(disturbance={"x": 1}), ["disturbance", "N m"]),
+    (dict(disturbance=[True, False, False]), ["disturbance", "real numbers"]),
+    (dict(disturbance=["0.1", "0", "0"]), ["disturbance", "real numbers"]),
+    (dict(disturbance=[1 + 0j, 0, 0]), ["disturbance", "real numbers"]),
+    (dict(disturbance=Disturbance.paper()), ["disturbance", "single-axis"]),
     (dict(renormalise="yes"), ["renormalise", "boolean"]),
     (dict(omega0=[1.0, 2.0]), ["omega0", "expected 3"]),
 ])

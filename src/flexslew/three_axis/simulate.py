@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import _short, as_bool, as_int, as_vector
+from .._validate import _not_numbers, _short, as_bool, as_int, as_vector
 from ..engine import steps_for
 from ..errors import DivergenceError, SimulationError
 from .controllers import PID3, VSOFC3
@@ -387,7 +387,15 @@ def simulate3(plant: FlexibleSpacecraft3, controller, slew: EigenAxisSlew | None
     if disturbance is None:
         dist = np.zeros((steps + 1, 3))
     else:
-        d = np.asarray(disturbance, dtype=float)
+        want = (f"must be a body torque in N m, real numbers of shape (3,) (constant) or "
+                f"({steps + 1}, 3) (one row per sample; a flexslew.Disturbance is the "
+                f"single-axis engine's)")
+        if _not_numbers(disturbance):
+            raise SimulationError(f"disturbance = {_short(disturbance)}: {want}")
+        try:
+            d = np.asarray(disturbance, dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            raise SimulationError(f"disturbance = {_short(disturbance)}: {want}") from None
         if d.shape == (3,):
             d = np.tile(d, (steps + 1, 1))
         if d.shape != (steps + 1, 3) or not np.all(np.isfinite(d)):
