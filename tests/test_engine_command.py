@@ -207,6 +207,13 @@ def test_batch_metric_arguments_are_checked():
                        metric_params={"tolerance": 0.01})
     with pytest.raises(SimulationError, match="must be a list"):
         simulate_batch(PLANT, PID, s, duration=1.0, dt=DT, metrics="tracking_rms_deg")
+    # a value is checked even when no metric asked for takes it (found by a red-team pass:
+    # these were accepted and ignored, where SimResult.metrics refuses them)
+    for value, match in (("x", "metric_params.tolerance_deg = 'x': must be a number"),
+                         (-1.0, "metric_params.tolerance_deg = -1.0: must be > 0")):
+        with pytest.raises(SimulationError, match=match):
+            simulate_batch(PLANT, PID, s, duration=1.0, dt=DT,
+                           metric_params={"tolerance_deg": value})
 
 
 def test_samples_with_their_own_commands():

@@ -778,7 +778,7 @@ def simulate_batch(plant: FlexibleSpacecraft, controller, samples: Sequence[Samp
     ``residual_after_s`` to ``residual_after``). A parameter no registered metric declares is
     refused (a typo); one the asked metrics do not take is ignored.
     """
-    from .metrics import MetricSpec, get_metric, parameter_names
+    from .metrics import MetricSpec, check_parameter, get_metric, parameter_names
 
     if isinstance(samples, (Sample, str, bytes)) or not hasattr(samples, "__iter__"):
         raise SimulationError(f"samples = {_short(samples)}: must be a sequence of "
@@ -813,10 +813,11 @@ def simulate_batch(plant: FlexibleSpacecraft, controller, samples: Sequence[Samp
         raise SimulationError(f"metric_params = {_short(metric_params)}: must map metric "
                               f"parameter names to values, e.g. {{'tolerance_deg': 0.01}}")
     metric_params = dict(metric_params)
-    for name in metric_params:
+    for name, value in metric_params.items():
         if name not in parameter_names():
             raise SimulationError(f"metric_params: {_short(name)} is not a parameter of any "
                                   f"registered metric (known: {', '.join(parameter_names())})")
+        check_parameter(name, value, where="metric_params.")   # a value checked, used or not
     _check_shaper(shaper)
     # samples with a command of their own (Sample.command: a dispersed slew angle) run in one
     # compiled call per distinct command; the others share the batch's command

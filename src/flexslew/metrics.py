@@ -303,6 +303,17 @@ def parameter_names() -> tuple:
     return tuple(seen)
 
 
+def check_parameter(name: str, value, *, error=SimulationError, where: str = "") -> float:
+    """``value`` checked as every registered metric that declares parameter ``name`` checks it
+    (its type and range: :meth:`Param.check`), whether or not a metric asked for takes it."""
+    out = None
+    for m in _METRICS.values():
+        for p in m.params:
+            if p.name == name:
+                out = p.check(value, error=error, where=where)
+    return out
+
+
 # ============================================================================ evaluation
 def run_inputs(command) -> dict:
     """``{"end_time_s": ..., "hold_deg": ...}`` from a :class:`flexslew.command.Command`
