@@ -322,6 +322,10 @@ K2 = [[4.0, 1.0], [1.0, 9.0]]
     (dict(K_qq=[[4.0, 7.0], [7.0, 9.0]]), r"^K_qq: must be positive definite"),
     (dict(K_qq=K2, M_qq=[[1.0, 2.0], [2.0, 1.0]]), r"^M_qq: must be positive definite"),
     (dict(K_qq=K2, C_qq=[[-0.1, 0.0], [0.0, 0.1]]), r"^C_qq: must be positive semi-definite"),
+    # a small indefinite C_qq (found by a red-team pass: an absolute floor let it through,
+    # giving a negative damping ratio)
+    (dict(K_qq=K2, C_qq=[[-9e-13, 0.0], [0.0, 1e-12]]),
+     r"^C_qq: must be positive semi-definite .*smallest eigenvalue is -9e-13"),
     (dict(K_qq=K2, M_qq=np.diag([1.0, 0.005])), r"^J = 30.0: the mass matrix M is not posit"),
     (dict(K_qq=K2, damping=0.01), r"damping ratios need frequencies"),
     (dict(), r"frequencies or K_qq is required"),

@@ -150,9 +150,12 @@ class FlexibleSpacecraft:
                                                                    symmetric=True)
             _check_pd("M_qq", Mqq)
             _check_pd("K_qq", Kqq)
-            if n and np.min(np.linalg.eigvalsh(Cqq)) < -1e-12 * max(1.0, np.abs(Cqq).max()):
-                raise ModelError("C_qq: must be positive semi-definite (damping dissipates "
-                                 "energy)")
+            # relative to C_qq's own size (eigvalsh's rounding is ~n eps |C|): an absolute
+            # floor let a small indefinite C_qq through (a negative damping ratio)
+            low = float(np.min(np.linalg.eigvalsh(Cqq))) if n else 0.0
+            if low < -1e-12 * np.abs(Cqq).max():
+                raise ModelError(f"C_qq: must be positive semi-definite (damping dissipates "
+                                 f"energy); its smallest eigenvalue is {low:.6g}")
         with np.errstate(all="ignore"):
             margin = J - float(delta @ np.linalg.solve(Mqq, delta)) if n else J
         if np.isnan(margin):
