@@ -8,9 +8,10 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from flexslew import (VSOFC, Actuator, ControllerError, Disturbance, FlexibleSpacecraft,
-                      PIDAntiWindup, ReferenceModel, paper_shaper, simulate, zvd)
-from flexslew.three_axis import (PID3, VSOFC3, EigenAxisSlew, FlexibleSpacecraft3, WheelCluster,
-                                 simulate3)
+                      PIDAntiWindup, ReferenceModel, SimulationError, paper_shaper, simulate,
+                      zvd)
+from flexslew.three_axis import (PID3, VSOFC3, BodyTorque, EigenAxisSlew, FlexibleSpacecraft3,
+                                 WheelCluster, simulate3)
 from flexslew.three_axis.quaternion import from_axis_angle, qmul, rotation_vector
 
 E_SKEW = np.array([1.0, 2.0, -0.7]) / np.linalg.norm([1.0, 2.0, -0.7])
@@ -171,3 +172,24 @@ def test_batch_rows_equal_single_runs():
                                                    math.isnan(out["metrics"][k][i])), k
     bad = simulate3_batch(plants[:1], ctrl, slew, actuator=wh, duration=10.0, dt=3e-3)
     assert math.isnan(bad["metrics"]["peak_energy"][0]) and "multiple of dt" in bad["errors"][0]
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(plants="ab"), "plants = 'ab': must be a list of FlexibleSpacecraft3"),
+    (dict(plants=[1.0]), r"plants\[0\] = 1.0: must be a FlexibleSpacecraft3"),
+    (dict(tolerance=-1.0), "tolerance = -1.0: must be > 0"),
+    (dict(tolerance="x"), "tolerance = 'x': must be a real number"),
+    (dict(residual_after=float("nan")), "residual_after = nan: must be finite"),
+    (dict(durration=2.0), "'durration': not an option of simulate3"),
+    (dict(actuators=[BodyTorque(0.5)]), "actuator and actuators: both given"),
+])
+def test_batch_refuses_what_is_wrong_for_every_run(kw, match):
+    # found by a red-team pass: these came back as one error row per plant (a string iterated
+    # as plants), or as a raw TypeError; a mistake of the call is the call's error
+    from flexslew.three_axis import simulate3_batch
+    p = FlexibleSpacecraft3(np.diag([42.0, 28.0, 36.0]), [[0.0, 0.0, 2.83]], [3.161], 0.004)
+    args = dict(plants=[p], actuator=BodyTorque(0.5), duration=1.0, dt=5e-3)
+    args.update(kw)
+    plants = args.pop("plants")
+    with pytest.raises(SimulationError, match=match):
+        simulate3_batch(plants, None, None, **args)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -357,6 +358,9 @@ def simulate3(plant: FlexibleSpacecraft3, controller, slew: EigenAxisSlew | None
                                                              wheel_momentum0, nw)])
     code = 0 if controller is None else controller.code
     if trajectories is not None:
+        if not isinstance(trajectories, Mapping):
+            raise SimulationError(f"trajectories = {_short(trajectories)}: must be the mapping "
+                                  f"slew.trajectories(...) returns")
         ref = trajectories
         bad = [k for k, shp in (("r_s", (steps + 1,)), ("theta_ref", (steps + 1,)),
                                 ("q_ref", (steps + 1, 4)), ("omega_ref", (steps + 1, 3)),
@@ -461,12 +465,34 @@ def simulate3_batch(plants, controller, slew, *, actuators=None, workers: int | 
     """
     from concurrent.futures import ThreadPoolExecutor
 
+    import inspect
+
+    from .._validate import as_float
     from ..errors import FlexslewError
+    # what is wrong for every run is refused here, not reported once per row
+    if isinstance(plants, (str, bytes, FlexibleSpacecraft3)) or not hasattr(plants, "__iter__"):
+        raise SimulationError(f"plants = {_short(plants)}: must be a list of "
+                              f"FlexibleSpacecraft3 (one run each)")
     plants = list(plants)
     if not plants:
         raise SimulationError("plants: empty; pass at least one FlexibleSpacecraft3")
+    for i, p in enumerate(plants):
+        if not isinstance(p, FlexibleSpacecraft3):
+            raise SimulationError(f"plants[{i}] = {_short(p)}: must be a FlexibleSpacecraft3")
+    known = set(inspect.signature(simulate3).parameters) - {"plant", "controller", "slew"}
+    for name in options:
+        if name not in known:
+            raise SimulationError(f"{name!r}: not an option of simulate3 (options: "
+                                  f"{', '.join(sorted(known))})")
+    tolerance = as_float("tolerance", tolerance, error=SimulationError, positive=True,
+                         hint="the pointing tolerance in rad")
+    residual_after = as_float("residual_after", residual_after, error=SimulationError,
+                              nonnegative=True, hint="the start of the residual window, s")
     if actuators is None:
         actuators = [options.pop("actuator", None)] * len(plants)
+    elif "actuator" in options:
+        raise SimulationError("actuator and actuators: both given; pass one actuator for every "
+                              "run (actuator=) or one per plant (actuators=)")
     else:
         actuators = list(actuators)
         if len(actuators) != len(plants):
