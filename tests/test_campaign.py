@@ -463,3 +463,15 @@ def test_early_chunks_are_counted_and_timed(reference_run):
     assert res.chunks_run == 3 and res.chunks_reused == 0
     assert res.timings["run_from_first_chunk"] >= res.timings["run"] > 0
     assert set(res.cpu_timings) == set(res.timings)
+
+
+@pytest.mark.parametrize("bad, match", [
+    ("pid", r"campaign cases = 'pid': must be a sequence of \(name, RunSpec\) pairs"),
+    ((RunSpec(controller=PIDAntiWindup(), plant=PLANT),), r"cases\[0\] = .*must be a \(name"),
+    ((("pid", "not a run"),), r"cases\[0\] = .*must be a \(name, RunSpec\) pair"),
+])
+def test_cases_must_be_name_run_pairs(bad, match):
+    # found by a red-team pass: a bare RunSpec gave a raw TypeError from the unpacking
+    with pytest.raises(CampaignError, match=match):
+        Campaign.from_table(bad, {"dispersions": DISP, "requirements": REQS}, samples=2,
+                            chunk_size=2, seed=1)

@@ -120,6 +120,21 @@ def metric_params_of(run) -> dict:
     return dict(getattr(run, "metric_params", ()) or ())
 
 
+def _check_cases(cases, names: bool = True) -> tuple:
+    """``cases`` as a tuple of ``(name, RunSpec)`` pairs, or a CampaignError naming the entry
+    at fault (``names``: the name must already be text; ``from_table`` converts it)."""
+    if isinstance(cases, (str, bytes)) or not hasattr(cases, "__iter__"):
+        raise CampaignError(f"campaign cases = {_short(cases)}: must be a sequence of "
+                            f"(name, RunSpec) pairs")
+    cases = tuple(cases)
+    for i, c in enumerate(cases):
+        if not (isinstance(c, (tuple, list)) and len(c) == 2 and isinstance(c[1], RunSpec)
+                and (isinstance(c[0], str) or not names)):
+            raise CampaignError(f"campaign cases[{i}] = {_short(c)}: must be a (name, RunSpec) "
+                                f"pair, e.g. ('mine', run); load_cases gives them")
+    return tuple(tuple(c) for c in cases)
+
+
 @dataclass(frozen=True)
 class CaseRun(RunSpec):
     """A campaign case's run: a :class:`flexslew.scenario.RunSpec` plus the metric parameters
@@ -192,6 +207,7 @@ class Campaign:
     def __post_init__(self):
         if not self.cases:
             raise CampaignError("campaign: no case; give a scenario")
+        object.__setattr__(self, "cases", _check_cases(self.cases))
         names = [n for n, _ in self.cases]
         if len(set(names)) != len(names):
             raise CampaignError(f"campaign cases {names}: a case appears twice")
@@ -231,7 +247,7 @@ class Campaign:
 
         Explicit ``samples``/``seed``/``chunk_size`` (the command line) override the table.
         """
-        cases = tuple((str(n), r) for n, r in cases)
+        cases = tuple((str(n), r) for n, r in _check_cases(cases, names=False))
         table = {} if table is None else table
         if not isinstance(table, dict):
             raise CampaignError(f"[campaign] = {table!r}: must be a table")
