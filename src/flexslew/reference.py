@@ -37,7 +37,8 @@ class ReferenceModel:
     damping : float, default 0.9
         Damping ratio ``zeta_r`` of the law: ``kd = 2 zeta_r omega_r J``.
     n_modes : int, default 2
-        Design modes kept in the reference (the paper's modes 1-2).
+        Design modes kept in the reference (the paper's modes 1-2); a plant with fewer modes
+        keeps all of its own (``design_model``).
     rigid : bool, default False
         Use the rigid-body reference ``J theta_m'' = T_m`` instead of the flexible one.
     kp, kd : float or None
