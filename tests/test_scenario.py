@@ -345,3 +345,35 @@ def test_lti_section_with_two_inputs_realises_both_transfer_functions():
         for i, n in enumerate(doc["num"]):
             want = complex(control.tf(n, doc["den"])(s))
             assert abs(g[i] - want) <= 1e-10 * max(1.0, abs(want))
+
+
+# --------------------------------------------------------------------------------------------
+# Text from someone else's file reaches the terminal (found by a red-team pass: a description
+# holding ESC sequences changed the window title and the colours of `flexslew simulate`)
+# --------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("char", ["\x1b", "\r", "\x00", "\x07", "\x7f", "\x9b"])
+@pytest.mark.parametrize("where", ["description", "shaper", "key"])
+def test_control_characters_in_a_scenario_are_refused(tmp_path, char, where):
+    esc = "\\u%04x" % ord(char)
+    text = {"description": f'description = "a{esc}b"\n' + MINIMAL,
+            "shaper": MINIMAL + f'[shaper]\nmodes = ["zv:1.0{esc}"]\n',
+            "key": MINIMAL + f'"x{esc}" = 1\n'}[where]
+    p = write(tmp_path, text)
+    msg = str(pytest.raises(ScenarioError, load_scenario, p).value)
+    assert f"control character U+{ord(char):04X}" in msg, msg
+    assert char not in msg                      # the error itself prints it escaped
+    if where != "key":
+        assert {"description": "description", "shaper": "shaper.modes[0]"}[where] in msg
+
+
+def test_tabs_newlines_and_brackets_are_text(tmp_path):
+    from typer.testing import CliRunner
+
+    from flexslew.cli import app
+
+    p = write(tmp_path, 'description = """two\tcolumns\nand [bold]markup[/bold]"""\n'
+                        'duration_s = 1.0\n' + MINIMAL)
+    assert load_scenario(p).description == "two\tcolumns\nand [bold]markup[/bold]"
+    out = CliRunner().invoke(app, ["simulate", str(p)])
+    assert out.exit_code == 0, out.output
+    assert "[bold]markup[/bold]" in out.output          # shown as written, not as markup

@@ -493,3 +493,10 @@ def test_wheel_spin_inertia_too_large_with_a_command_names_the_key(tmp_path):
     p.write_text(dumps_toml(doc))
     with pytest.raises(ScenarioError, match=r"wheels\.spin_inertia_kgm2"):
         s3.load(p)
+
+
+def test_control_characters_are_refused(tmp_path):
+    # the three-axis reader applies the single-axis rule (tests/test_scenario.py)
+    msg = _err(BASE.replace('kind = "three-axis"', 'kind = "three-axis"\ndescription = '
+                            '"a\\u001b]0;title\\u0007b"'), tmp_path)
+    assert "description" in msg and "control character U+001B" in msg and "\x1b" not in msg

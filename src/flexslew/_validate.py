@@ -3,6 +3,8 @@ names the field, the value, the constraint and the fix."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 from .errors import FlexslewError
@@ -153,3 +155,38 @@ def _short(value, limit: int = 60) -> str:
 
 def _hint(hint: str) -> str:
     return f"; {hint}" if hint else ""
+
+
+#: what a scenario's text may not hold: the C0 controls but tab and newline (a carriage return
+#: rewrites the line it is printed on, ESC starts a terminal escape sequence), DEL and C1
+_CONTROL = re.compile("[\x00-\x08\x0b-\x1f\x7f-\x9f]")
+
+
+def control_characters(data, path: str = "") -> list:
+    """``[(path, message)]`` for every string of ``data`` (a parsed TOML document: values and
+    keys, at any depth) that holds a control character other than tab and newline. Text read
+    from a file someone else wrote is printed to the terminal (names, descriptions, labels),
+    where such characters can change the window title, colour or hide output and rewrite
+    lines; refused when the file is read. Paths name a key whole only when it is printable."""
+    out = []
+    items = data.items() if isinstance(data, dict) else enumerate(data)
+    for k, v in items:
+        if isinstance(k, str) and _CONTROL.search(k):
+            name = repr(k)
+            m = _CONTROL.search(k)
+            out.append((f"{path}.{name}" if path else name,
+                        f": the key holds the control character U+{ord(m.group()):04X}; "
+                        f"remove it (a scenario's text is printed to the terminal)"))
+            continue
+        p = f"{path}[{k}]" if isinstance(k, int) else (f"{path}.{k}" if path else str(k))
+        if isinstance(v, str):
+            m = _CONTROL.search(v)
+            if m:
+                out.append((p, f"= {_short(v)}: holds the control character "
+                               f"U+{ord(m.group()):04X} at position {m.start()}; remove it (a "
+                               f"scenario's text is printed to the terminal, where control "
+                               f"characters can rewrite what it shows)"))
+        elif isinstance(v, (dict, list)):
+            out += control_characters(v, p)
+    return out
+

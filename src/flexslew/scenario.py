@@ -38,7 +38,7 @@ from .errors import FlexslewError, ScenarioError
 from .model import FlexibleSpacecraft
 from .reference import ReferenceModel
 from .uncertainty import Uncertainty
-from ._validate import _short
+from ._validate import _short, control_characters
 from .actuator import Actuator, Sensors
 
 __all__ = ["RunSpec", "Scenario", "metric_values", "load_scenario", "list_scenarios",
@@ -752,7 +752,7 @@ class Scenario(_Section):
         if not isinstance(data, dict):
             raise ScenarioError(f"{source}: a scenario must be a TOML table, got "
                                 f"{type(data).__name__}")
-        problems = _unknown_keys(data) or _big_ints(data)
+        problems = control_characters(data) or _unknown_keys(data) or _big_ints(data)
         derived = frozenset()
         if not problems:
             got = _command_angle(data)

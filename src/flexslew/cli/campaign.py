@@ -194,21 +194,22 @@ def run(
     if json_out:
         return
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
-    t = Table(title=f"{camp.samples} samples, seed {camp.seed}, {res.executor}: "
-                    f"{', '.join(s['requirements'])}")
+    t = Table(title=escape(f"{camp.samples} samples, seed {camp.seed}, {res.executor}: "
+                           f"{', '.join(s['requirements'])}"))
     for col in ("case", "pass rate", "95 % CI", "errors", "worst samples"):
         t.add_column(col, justify="right")
     for case, d in s["per_case"].items():
         lo, hi = d["pass_rate_ci95"]
         worst = ", ".join(str(w["sample"]) for w in d["worst"][:5])
-        t.add_row(case, f"{d['pass_rate']:.1%}", f"[{lo:.1%}, {hi:.1%}]", str(d["errors"]),
-                  worst or "–")
+        t.add_row(escape(case), f"{d['pass_rate']:.1%}", escape(f"[{lo:.1%}, {hi:.1%}]"),
+                  str(d["errors"]), worst or "–")
     con = Console()
     con.print(t)
-    con.print(f"{res.out}/summary.html  ({res.chunks_run} chunks run, {res.chunks_reused} "
-              f"reused, {res.timings['total']:.2f} s)")
+    con.print(escape(f"{res.out}/summary.html  ({res.chunks_run} chunks run, "
+                     f"{res.chunks_reused} reused, {res.timings['total']:.2f} s)"))
 
 
 #: Why each option of ``flexslew campaign`` does not apply to a three-axis campaign
@@ -360,9 +361,10 @@ def _run_three_axis(scenario, *, samples, seed, out, workers, disperse, require,
     if json_out:
         return
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
     reqs = ", ".join(f"{k} <= {v:g}" for k, v in req.items()) or "no requirements"
-    t = Table(title=f"{name}: {n} samples, seed {s}, {w} threads: {reqs}")
+    t = Table(title=escape(f"{name}: {n} samples, seed {s}, {w} threads: {reqs}"))
     for col in ("metric", "p5", "p50", "p95", "max", "NaN"):
         t.add_column(col, justify="right")
     fmt = (lambda x: "–" if x is None else f"{x:.4g}")  # noqa: E731
@@ -370,8 +372,8 @@ def _run_three_axis(scenario, *, samples, seed, out, workers, disperse, require,
         t.add_row(k, fmt(d["p5"]), fmt(d["p50"]), fmt(d["p95"]), fmt(d["max"]), str(d["nan"]))
     con = Console()
     con.print(t)
-    con.print(f"passed {passed} of {n} ({passed / n:.1%}), {len(errors)} errors; "
-              f"{out}/{CAMPAIGN_FILE}, {out}/campaign3.json ({wall:.2f} s)")
+    con.print(escape(f"passed {passed} of {n} ({passed / n:.1%}), {len(errors)} errors; "
+                     f"{out}/{CAMPAIGN_FILE}, {out}/campaign3.json ({wall:.2f} s)"))
 
 
 @campaign_app.command("replay")

@@ -142,9 +142,12 @@ def write_columns(cols: dict, path: Path) -> None:
 
 def print_metrics(sc, metrics: dict) -> None:
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
-    t = Table(title=sc.name or "scenario", caption=sc.description or None)
+    # the scenario's own text, shown as text (Rich would read "[...]" in it as markup)
+    t = Table(title=escape(sc.name or "scenario"),
+              caption=escape(sc.description) if sc.description else None)
     t.add_column("metric")
     t.add_column("value", justify="right")
     for k, v in metrics.items():

@@ -32,7 +32,7 @@ from typing import Annotated, Literal, Union
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from .._validate import _short
+from .._validate import _short, control_characters
 from ..controllers import VSOFC, PIDAntiWindup
 from ..errors import FlexslewError, ScenarioError
 from ..reference import ReferenceModel
@@ -850,7 +850,7 @@ def from_dict(data, *, source: str = "<dict>", name: str = "", base=None) -> Run
         raise _error(source, [("kind", f"= {_show(data.get('kind'))}: a three-axis scenario "
                                f"needs kind = \"{KIND}\" at the top" if "kind" in data else
                                f'missing: a three-axis scenario starts with kind = "{KIND}"')])
-    problems = _unknown_keys(data) or _big_ints(data)
+    problems = control_characters(data) or _unknown_keys(data) or _big_ints(data)
     if problems:
         raise _error(source, problems)
     try:
