@@ -93,3 +93,20 @@ def test_three_axis_options_on_a_single_axis_file_are_refused(tmp_path):
               "--require", REQ])
     assert r.exit_code == 2
     assert "--require: applies to three-axis scenarios" in r.output
+
+
+def test_an_interrupted_three_axis_campaign_says_what_is_lost(tmp_path, monkeypatch):
+    # found by a red-team pass: Ctrl-C ended a three-axis campaign with status 130 and no word
+    # (it keeps no partial results: one table in memory, no --resume); now it says so
+    import flexslew.three_axis.campaign as c3
+
+    def interrupted(*a, **kw):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(c3, "campaign3", interrupted)
+    out = tmp_path / "c3"
+    r = _cli(["campaign", CASE, "--samples", "3", "--out", str(out), "--disperse",
+              "inertia=0.1"])
+    assert r.exit_code == 130
+    assert "interrupted: a three-axis campaign keeps no partial results" in r.output
+    assert not (out / CAMPAIGN_FILE).exists()

@@ -324,16 +324,25 @@ def _run_three_axis(scenario, *, samples, seed, out, workers, disperse, require,
                     err=True, fg="yellow")
     show = not json_out or sys.stderr.isatty()
     t0 = time.perf_counter()
-    with od.lock("flexslew campaign (three-axis)"):
-        if show:
-            from rich.console import Console
-            with Console(stderr=True).status(f"three-axis campaign {name}: {n} samples on {w} "
-                                             f"threads ..."):
+    try:
+        with od.lock("flexslew campaign (three-axis)"):
+            if show:
+                from rich.console import Console
+                from rich.markup import escape
+                with Console(stderr=True).status(escape(f"three-axis campaign {name}: {n} "
+                                                        f"samples on {w} threads ...")):
+                    table = campaign3(run, samples=n, seed=s, dispersions=disp,
+                                      requirements=req, workers=w, out=out)
+            else:
                 table = campaign3(run, samples=n, seed=s, dispersions=disp, requirements=req,
                                   workers=w, out=out)
-        else:
-            table = campaign3(run, samples=n, seed=s, dispersions=disp, requirements=req,
-                              workers=w, out=out)
+    except KeyboardInterrupt:
+        # said, not silent: a three-axis campaign is one table in memory (no chunks on disk,
+        # no --resume), so an interrupted one leaves no results
+        typer.secho(f"interrupted: a three-axis campaign keeps no partial results (one table "
+                    f"in memory, no --resume), so {out} holds none; run it again, or as "
+                    f"smaller runs with different --seed", err=True, fg="yellow")
+        raise typer.Exit(130)
     wall = time.perf_counter() - t0
     cols = table.to_pydict()
     errors = [e for e in cols["error"] if e is not None]
