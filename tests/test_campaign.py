@@ -475,3 +475,21 @@ def test_cases_must_be_name_run_pairs(bad, match):
     with pytest.raises(CampaignError, match=match):
         Campaign.from_table(bad, {"dispersions": DISP, "requirements": REQS}, samples=2,
                             chunk_size=2, seed=1)
+
+
+def test_a_requirement_that_cannot_pass_is_said_before_the_run(tmp_path):
+    # found by a red-team pass: a 10 s run with the default 30 s residual window failed
+    # 'residual_energy <= ...' in every sample (NaN), silently
+    kw = dict(plant=PLANT, controller=PIDAntiWindup(), duration=2.0)
+    short = (("short", RunSpec(**kw)), ("inside", RunSpec(**kw, residual_after=1.0)))
+    camp = Campaign.from_table(short, {"dispersions": DISP,
+                                       "requirements": ["residual_energy <= 1e-3"]},
+                               samples=2, chunk_size=2, seed=1)
+    said = []
+    res = run_campaign(camp, tmp_path / "c", log=said.append, report=False)
+    assert len(said) == 1 and "'short'" in said[0] and "30 s, after the run's 2 s" in said[0]
+    t = pq.read_table(tmp_path / "c" / "results.parquet").to_pylist()
+    assert all(np.isnan(r["residual_energy"]) and not r["passed"] for r in t
+               if r["case"] == "short")
+    assert all(np.isfinite(r["residual_energy"]) for r in t if r["case"] == "inside")
+    assert res is not None

@@ -286,6 +286,27 @@ class Campaign:
         seeds = sample_seeds(self.dispersion, self.seed, indices, self.cases[0][1].seed)
         return values, seeds
 
+    def requirement_warnings(self) -> list:
+        """What makes a requirement fail in every sample of a case whatever the runs do: the
+        residual window (``residual_energy``) starting after the case's run ends, so that the
+        metric is NaN (and a NaN fails). Said before the campaign runs (``run_campaign``'s
+        ``log``)."""
+        from ..metrics import RESIDUAL_AFTER
+
+        out = []
+        for r in self.requirements:
+            if r.metric != "residual_energy":
+                continue
+            for name, run in self.cases:
+                ra = RESIDUAL_AFTER if run.residual_after is None else run.residual_after
+                if ra > run.duration:
+                    out.append(f"warning: requirement '{r}' cannot pass in case {name!r}: its "
+                               f"residual window starts at {ra:g} s, after the run's "
+                               f"{run.duration:g} s, so residual_energy is NaN in every sample "
+                               f"(a NaN fails); lengthen the run, or start the window inside "
+                               f"it ([metrics] residual_after_s in the scenario)")
+        return out
+
     def validate(self, *, block: int = 4096, progress=None, keep: bool = True):
         """Draw every sample and refuse invalid draws for any case.
 

@@ -722,6 +722,9 @@ def run_campaign(campaign, out, *, scheduler=None, workers=None, resume=False,
     check_resources(campaign, workers)
     if isinstance(scheduler, str) and scheduler not in ("", "threads", "embedded", "local"):
         probe_scheduler(scheduler)        # a dead or foreign address fails before any file
+    if log is not None:
+        for msg in campaign.requirement_warnings():
+            log(msg)
     bar = _Progress(progress, "")
     early = None
     try:
