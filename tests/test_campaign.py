@@ -493,3 +493,26 @@ def test_a_requirement_that_cannot_pass_is_said_before_the_run(tmp_path):
                if r["case"] == "short")
     assert all(np.isfinite(r["residual_energy"]) for r in t if r["case"] == "inside")
     assert res is not None
+
+
+def test_replay_says_why_it_could_not_check_the_row(reference_run, tmp_path):
+    # found by a red-team pass: an edited results.parquet gave "identical to the stored row:
+    # None" and status 0, the reason (its checksum) dropped
+    import shutil
+
+    import pyarrow as pa
+
+    out = tmp_path / "c"
+    shutil.copytree(reference_run[0], out)
+    t = pq.read_table(out / "results.parquet")
+    cols = {n: t.column(n).to_pylist() for n in t.schema.names}
+    cols["final_error_deg"][1] = 0.0
+    pq.write_table(pa.table(cols, schema=t.schema), out / "results.parquet")
+    r = replay(out, 0, figure=False)
+    assert r["identical"] is None and r["unreadable"]
+    assert "cannot be read" in r["unchecked"] and "SHA-256" in r["unchecked"]
+    cli = _cli(["campaign", "replay", str(out), "0"])
+    assert cli.exit_code == 1
+    assert "not checked against a stored row: the stored results cannot be read" in cli.output
+    ok = replay(reference_run[0], 0, figure=False)
+    assert ok["identical"] is True and ok["unchecked"] is None and not ok["unreadable"]

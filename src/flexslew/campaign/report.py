@@ -535,8 +535,11 @@ def replay(out, index: int, *, case: str | None = None, figure: bool = True) -> 
     """Re-simulate sample ``index`` of the campaign in ``out`` with ``simulate``.
 
     Returns ``{"result": SimResult, "metrics": ..., "row": ..., "identical": bool,
-    "figure": path or None, "case": ...}``; ``identical`` is the bit-for-bit comparison of the
-    re-simulated metrics with the stored row.
+    "figure": path or None, "case": ..., "unchecked": why or None, "unreadable": bool}``;
+    ``identical`` is the bit-for-bit comparison of the re-simulated metrics with the stored
+    row, None when there is no row to compare with, and ``unchecked`` then says why (the
+    sample's chunk has not run, or, ``unreadable``, the stored results cannot be read:
+    damaged, edited, missing).
     """
     from ..engine import simulate
     from .dispersion import apply_values
@@ -557,14 +560,19 @@ def replay(out, index: int, *, case: str | None = None, figure: bool = True) -> 
     run = runs[case]
     values, seeds = campaign.draws([index])
     s = apply_values(campaign.dispersion.names, values[0], run, int(seeds[0]))
-    row = None
+    row = unchecked = None
+    unreadable = False
     try:
         t = read_results(out)
         hit = [r for r in t.filter(np.asarray(t.column("sample")) == index).to_pylist()
                if r["case"] == case]
         row = hit[0] if hit else None
-    except CampaignError:
-        row = None
+        if row is None:
+            unchecked = (f"no stored row for sample {index} of case {case!r} (its chunk has "
+                         f"not run)")
+    except CampaignError as exc:
+        row, unchecked = None, f"the stored results cannot be read: {exc}"
+        unreadable = True
     err = None
     keys = campaign.metric_keys
     try:
@@ -608,5 +616,6 @@ def replay(out, index: int, *, case: str | None = None, figure: bool = True) -> 
             path = store.figures().write_figure(name, fig, dpi=110)
         _plt().close(fig)
     return {"result": res, "metrics": metrics, "row": row, "identical": identical,
-            "figure": path, "case": case, "error": err, "seed": s.seed,
+            "unchecked": unchecked, "unreadable": unreadable, "figure": path, "case": case,
+            "error": err, "seed": s.seed,
             "values": dict(zip(campaign.dispersion.names, values[0].tolist()))}

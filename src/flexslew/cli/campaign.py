@@ -405,7 +405,8 @@ def replay_cmd(
     index = check_count("INDEX", index, 0, MAX_SAMPLES - 1)
     r = replay(directory, index, case=case)
     data = {"case": r["case"], "sample": index, "seed": r["seed"], "values": r["values"],
-            "metrics": r["metrics"], "identical_to_row": r["identical"], "error": r["error"],
+            "metrics": r["metrics"], "identical_to_row": r["identical"],
+            "unchecked": r["unchecked"], "error": r["error"],
             "figure": str(r["figure"]) if r["figure"] else None}
     if json_out:
         typer.echo(dumps(data))
@@ -414,10 +415,14 @@ def replay_cmd(
                    + ", ".join(f"{k} = {v:.6g}" for k, v in r["values"].items()))
         for k, v in r["metrics"].items():
             typer.echo(f"  {k:22s} {v:.6g}")
-        typer.echo(f"identical to the stored row: {r['identical']}")
+        if r["unchecked"]:
+            typer.echo(f"not checked against a stored row: {r['unchecked']}")
+        else:
+            typer.echo(f"identical to the stored row: {r['identical']}")
         if r["error"]:
             typer.echo(f"error: {r['error']}")
         if r["figure"]:
             typer.echo(f"figure: {r['figure']}")
-    if r["identical"] is False:
+    # not identical, or stored results that cannot be read: the check failed
+    if r["identical"] is False or r["unreadable"]:
         raise typer.Exit(1)
