@@ -283,7 +283,8 @@ RED_TEAM = [
     ("nan-in-list", VS + '[uncertainty]\nfrequency_scale = [1.0, nan]\n', r"uncertainty\.frequency_scale\[1\] = nan"),
     ("deep-nesting", 'x = ' + '[' * 5000 + ']' * 5000 + '\n' + VS, r"line 1, key x =.*nested too deeply"),
     ("target-huge", VS + '[reference]\ntarget_deg = 1e308\n', r"reference\.target_deg = 1e\+308"),
-    ("D_B-above-nyquist", VS + '[uncertainty]\ninput_gain_frequency_rad_s = 1e300\n', r"uncertainty\.input_gain_frequency_rad_s = 1e\+300: .*Nyquist"),
+    ("D_B-above-nyquist", VS + '[uncertainty]\ninput_gain_amplitude = 0.1\ninput_gain_frequency_rad_s = 1e300\n', r"uncertainty\.input_gain_frequency_rad_s = 1e\+300: .*Nyquist.*smaller dt_s"),
+    ("sinusoid-above-nyquist", VS + '[disturbance]\nkind = "sinusoid"\nfrequency_rad_s = 4000.0\n', r"disturbance\.frequency_rad_s = 4000\.0: .*Nyquist"),
     ("vtol-tiny", VS + '[shaper]\nmodes = ["ei:3:0.004"]\nvtol = 1e-320\n', r"shaper\.vtol = 1e-320"),
     ("run-too-long", 'dt_s = 1e-300\n' + VS, r"duration_s = 60\.0 at dt_s = 1e-300 .*more than"),
     ("dt-too-coarse", 'dt_s = 0.5\n' + VS, r"dt_s = 0\.5: .*too coarse for mode 5"),
@@ -377,3 +378,27 @@ def test_tabs_newlines_and_brackets_are_text(tmp_path):
     out = CliRunner().invoke(app, ["simulate", str(p)])
     assert out.exit_code == 0, out.output
     assert "[bold]markup[/bold]" in out.output          # shown as written, not as markup
+
+
+def test_a_sinusoid_that_is_not_there_is_not_checked(tmp_path):
+    # found by a red-team pass: a slow plant at dt_s = 1 without [uncertainty] was refused for
+    # the default frequency (4 rad/s) of D_B's sinusoid, whose amplitude is 0; the engine
+    # refuses an aliased sinusoid that a run or a campaign's sample does have
+    import flexslew as fs
+
+    base = ('dt_s = 1.0\nduration_s = 100.0\n[plant]\nmodel = "explicit"\nJ = 1200.0\n'
+            'frequencies = [0.05]\ncoupling = [1.0]\n[nominal]\ndesign_modes = 1\n'
+            '[reference]\ntarget_deg = 30.0\nbandwidth = 0.005\n'
+            '[actuator]\ntorque_limit_Nm = 0.2\n[controller]\ntype = "pid"\ntune = true\n')
+    run = load_scenario(write(tmp_path, base)).build()
+    assert run.uncertainty.input_gain_frequency * 1.0 >= math.pi      # the default, unused
+    with pytest.raises(ScenarioError, match=r"input_gain_frequency_rad_s = 4\.0: .*Nyquist"):
+        load_scenario(write(tmp_path, base + '[uncertainty]\ninput_gain_amplitude = 0.2\n',
+                            "amp.toml"))
+    u = fs.Uncertainty(input_gain_amplitude=0.2, input_gain_frequency=4.0)
+    with pytest.raises(fs.SimulationError, match=r"input_gain_frequency = 4\.0 .*Nyquist"):
+        fs.simulate(run.plant, run.controller, uncertainty=u, duration=10.0, dt=1.0)
+    d = fs.Disturbance(kind="sinusoid", amplitude=0.01, frequency=4.0)
+    with pytest.raises(fs.SimulationError, match=r"disturbance frequency = 4\.0 .*Nyquist"):
+        fs.simulate(run.plant, run.controller, disturbance=d, duration=10.0, dt=1.0)
+

@@ -84,6 +84,12 @@ class Disturbance:
             res[:] = self.amplitude
             return res
         if self.kind == "sinusoid":
+            if self.frequency * dt >= np.pi:
+                raise SimulationError(f"disturbance frequency = {self.frequency!r} rad/s: at or "
+                                      f"above the Nyquist frequency pi / dt = "
+                                      f"{np.pi / dt:.6g} rad/s of the sampled run (the "
+                                      f"sinusoid would be aliased, not simulated); give a "
+                                      f"lower frequency or a smaller dt")
             with np.errstate(all="ignore"):
                 arg = self.frequency * (np.arange(steps) * dt) + self.phase
             if not np.all(np.isfinite(arg)):

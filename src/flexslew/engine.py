@@ -440,6 +440,11 @@ def _run(nominal, controller, samples: Sequence[Sample], *, reference, shaper, d
     if len(wdb) > 1:
         raise SimulationError("input_gain_frequency must be the same in every sample of a batch")
     wdb = wdb.pop() if wdb else 0.0
+    if wdb * dt >= math.pi:
+        raise SimulationError(f"uncertainty.input_gain_frequency = {wdb!r} rad/s: at or above "
+                              f"the Nyquist frequency pi / dt = {math.pi / dt:.6g} rad/s of the "
+                              f"sampled run (D_B's sinusoid would be aliased, not simulated); "
+                              f"give a lower frequency or a smaller dt")
     # sin(0 k dt) = 0 exactly: no D_B(t) term in any sample needs no sines
     sinDB = np.sin(wdb * np.arange(steps + 1) * dt) if wdb else np.zeros(steps + 1)
     has_noise = any(s.sensors.noisy for s in samples)

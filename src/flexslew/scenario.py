@@ -851,13 +851,18 @@ class Scenario(_Section):
                                     f"multiple of dt_s = {dt!r} (each draw is held a whole "
                                     f"number of samples)")])
         nyquist = math.pi / dt
-        for path, w in (("uncertainty.input_gain_frequency_rad_s",
-                         self.uncertainty.input_gain_frequency_rad_s),
-                        ("disturbance.frequency_rad_s", self.disturbance.frequency_rad_s)):
-            if w >= nyquist:
+        # a sinusoid that is there (a default frequency of one with no amplitude is not
+        # refused; the engine checks the sinusoids a run or a campaign's sample has)
+        for path, w, used in (("uncertainty.input_gain_frequency_rad_s",
+                               self.uncertainty.input_gain_frequency_rad_s,
+                               self.uncertainty.input_gain_amplitude != 0.0),
+                              ("disturbance.frequency_rad_s", self.disturbance.frequency_rad_s,
+                               self.disturbance.kind == "sinusoid")):
+            if used and w >= nyquist:
                 raise _error(src, [(path, f"= {w!r}: at or above the Nyquist frequency "
                                     f"pi / dt_s = {nyquist:.6g} rad/s of the sampled run; a "
-                                    f"faster sinusoid is aliased, not simulated")])
+                                    f"faster sinusoid is aliased, not simulated: give a lower "
+                                    f"frequency or a smaller dt_s")])
         r = self.reference
         if r.bandwidth * dt >= math.pi:
             raise _error(src, [("reference.bandwidth", f"= {r.bandwidth!r}: at or above the "
