@@ -402,3 +402,18 @@ def test_a_sinusoid_that_is_not_there_is_not_checked(tmp_path):
     with pytest.raises(fs.SimulationError, match=r"disturbance frequency = 4\.0 .*Nyquist"):
         fs.simulate(run.plant, run.controller, disturbance=d, duration=10.0, dt=1.0)
 
+
+
+def test_a_one_mode_plant_needs_no_nominal_section(tmp_path):
+    # found by a red-team pass: the default design_modes = 2 refused a 1-mode plant; unset, it
+    # is every mode of a plant with fewer than 2, and the resolved file says so
+    one = ('duration_s = 2.0\n[plant]\nmodel = "explicit"\nJ = 1200.0\nfrequencies = [0.5]\n'
+           'coupling = [1.0]\n[controller]\ntype = "pid"\ntune = true\n'
+           '[actuator]\ntorque_limit_Nm = 0.2\n')
+    sc = load_scenario(write(tmp_path, one))
+    assert sc.nominal.design_modes == 1
+    again = load_scenario(write(tmp_path, sc.resolved_toml(), "again.toml"))
+    assert tomllib.loads(sc.resolved_toml())["nominal"]["design_modes"] == 1
+    assert sc.simulate() == again.simulate()
+    with pytest.raises(ScenarioError, match=r"nominal\.design_modes = 2: the plant has only 1"):
+        load_scenario(write(tmp_path, one + "[nominal]\ndesign_modes = 2\n", "two.toml"))

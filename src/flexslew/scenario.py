@@ -160,7 +160,8 @@ class NominalSection(_Section):
 
     design_modes: int = Field(2, ge=1, le=20, description="modes 1..n of the nominal plant "
                               "the designs see: the reference model's modes (unless "
-                              "reference.n_modes is set) and the 'design modes' shaper")
+                              "reference.n_modes is set) and the 'design modes' shaper; "
+                              "unset: 2, or every mode of a plant with fewer")
 
 
 class ReferenceSection(_Section):
@@ -812,8 +813,13 @@ class Scenario(_Section):
             plant = _build_plant(self.plant)
         n = plant.n_modes
         if self.nominal.design_modes > n:
-            raise _error(src, [("nominal.design_modes", f"= {self.nominal.design_modes}: the "
-                                f"plant has only {n} modes; choose 1..{n}")])
+            if "design_modes" in self.nominal.model_fields_set:
+                raise _error(src, [("nominal.design_modes", f"= {self.nominal.design_modes}: "
+                                    f"the plant has only {n} modes; choose 1..{n}")])
+            # the default (2) on a plant with fewer modes: all of them (a 1-mode plant needed
+            # a [nominal] section for a key it never wrote)
+            object.__setattr__(self, "nominal",
+                               self.nominal.model_copy(update={"design_modes": n}))
         nref = self.reference_modes
         if nref > n:
             raise _error(src, [("reference.n_modes", f"= {nref}: the plant has only {n} modes; "
