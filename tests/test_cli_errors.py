@@ -195,3 +195,16 @@ def test_unexpected_exception_is_one_line_exit_1(monkeypatch):
     monkeypatch.setenv("FLEXSLEW_TRACEBACK", "1")
     res = runner.invoke(app, ["scenarios"])
     assert isinstance(res.exception, KeyError)
+
+
+@pytest.mark.parametrize("args", [["report", "skew60-pid-awc"], ["analyse", "skew60-pid-awc-zvd"]])
+def test_single_axis_commands_say_a_three_axis_name_is_one(args, tmp_path):
+    # found by a red-team pass: "no such shipped scenario ... did you mean 'pid-awc'?" for a
+    # name that `flexslew scenarios` lists
+    if args[0] == "report":
+        args = args + ["--out", str(tmp_path / "r")]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 2
+    text = _error_text(res)
+    assert "a shipped three-axis scenario; this command takes single-axis scenarios" in text
+    assert "no such shipped scenario" not in text

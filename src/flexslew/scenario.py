@@ -1512,6 +1512,12 @@ def scenario_path(name: str):
     """The shipped file of ``name`` (a ``Traversable``), or ``ScenarioError`` with suggestions."""
     names = scenario_names()
     if name not in names:
+        from .three_axis.scenario import scenario3_names
+        if name in scenario3_names():
+            raise ScenarioError(f"scenario {_short(name)}: a shipped three-axis scenario; this "
+                                f"command takes single-axis scenarios (shipped: "
+                                f"{', '.join(names)}); flexslew simulate and flexslew "
+                                f"campaign run three-axis ones")
         near = difflib.get_close_matches(name, names, n=1)
         hint = f"did you mean {near[0]!r}? " if near else ""
         raise ScenarioError(f"scenario {_short(name)}: no such shipped scenario and no such file; "
