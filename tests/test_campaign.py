@@ -516,3 +516,16 @@ def test_replay_says_why_it_could_not_check_the_row(reference_run, tmp_path):
     assert "not checked against a stored row: the stored results cannot be read" in cli.output
     ok = replay(reference_run[0], 0, figure=False)
     assert ok["identical"] is True and ok["unchecked"] is None and not ok["unreadable"]
+
+
+@pytest.mark.parametrize("key, value, match", [
+    ("samples", 0, r"\[campaign\] samples = 0: must be >= 1"),
+    ("samples", True, r"\[campaign\] samples = True: must be an integer"),
+    ("chunk_size", 0, r"\[campaign\] chunk_size = 0: must be >= 1"),
+    ("seed", -3, r"\[campaign\] seed = -3: must be >= 0"),
+])
+def test_the_files_campaign_values_are_checked_when_options_override_them(key, value, match):
+    # found by a red-team pass: these passed silently under --samples/--seed/--chunk-size
+    table = {"dispersions": DISP, "requirements": REQS, key: value}
+    with pytest.raises(CampaignError, match=match):
+        Campaign.from_table(cases(), table, samples=4, chunk_size=2, seed=1)

@@ -262,6 +262,13 @@ class Campaign:
         else:
             disp = default_dispersions(n_modes)
         reqs = parse_requirements(table.get("requirements"))
+        for key in ("seed", "samples", "chunk_size"):
+            if key in table:      # the file's value is checked even when an option overrides it
+                try:
+                    _int(key, table[key])
+                except CampaignError as exc:
+                    raise CampaignError(f"[campaign] {str(exc).removeprefix('campaign ')}"
+                                        ) from None
         pick = (lambda key, given, default: given if given is not None
                 else table.get(key, default))
         return cls(cases=cases, dispersion=disp, requirements=reqs,
