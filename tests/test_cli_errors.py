@@ -41,6 +41,10 @@ def test_shaper_plot_into_new_directory(tmp_path):
 def test_zero_target_refused():
     with pytest.raises(SimulationError, match="target = 0"):
         ReferenceModel(target=0.0)
+    # found by a red-team pass: a 1e-300 rad slew ran and reported a 7.7e300 % overshoot
+    with pytest.raises(SimulationError, match=r"target = -1e-300 rad: below 1e-09 rad"):
+        ReferenceModel(target=-1e-300)
+    assert ReferenceModel(target=1e-9).target == 1e-9
 
 
 def test_too_many_steps_refused():

@@ -23,6 +23,11 @@ from .model import FlexibleSpacecraft
 REST_TOL = 1e-6
 
 
+#: the smallest slew angle, rad (1 nrad, 0.2 milliarcseconds: below any attitude step; the
+#: step metrics divide by it, and a 1e-300 rad slew reported an overshoot of 7.7e300 %)
+MIN_TARGET = 1e-9
+
+
 @dataclass(frozen=True)
 class ReferenceModel:
     """Parameters of the reference model.
@@ -61,7 +66,12 @@ class ReferenceModel:
                                                     hint="the slew angle in rad"))
         if self.target == 0.0:
             raise SimulationError("target = 0: a slew needs a non-zero angle (the settling band "
-                                  "is 2 % of it); give the slew angle in rad")
+                                  "is 2 % of it); give a non-zero slew angle")
+        if abs(self.target) < MIN_TARGET:
+            raise SimulationError(f"target = {self.target!r} rad: below {MIN_TARGET:g} rad "
+                                  f"({math.degrees(MIN_TARGET):.3g} deg), too small a slew for "
+                                  f"its step metrics (the overshoot and the 2 % settling band "
+                                  f"are relative to it); give a larger slew angle")
         object.__setattr__(self, "bandwidth", as_float("bandwidth", self.bandwidth,
                                                        error=SimulationError, positive=True,
                                                        hint="rad/s"))

@@ -36,7 +36,7 @@ from .disturbance import KINDS as DISTURBANCE_KINDS
 from .disturbance import Disturbance
 from .errors import FlexslewError, ScenarioError
 from .model import FlexibleSpacecraft
-from .reference import ReferenceModel
+from .reference import MIN_TARGET, ReferenceModel
 from .uncertainty import Uncertainty
 from ._validate import _short, control_characters
 from .actuator import Actuator, Sensors
@@ -932,6 +932,12 @@ class Scenario(_Section):
             raise _error(src, [("metrics.residual_after_s", f"= {ra!r}: after the run's end "
                                 f"(duration_s = {duration!r}); the residual window starts "
                                 f"inside the run: choose at most duration_s")])
+        t = self.reference.target_deg
+        if t != 0.0 and abs(math.radians(t)) < MIN_TARGET:
+            raise _error(src, [("reference.target_deg", f"= {t!r}: below "
+                                f"{math.degrees(MIN_TARGET):.3g} deg, too small a slew for its "
+                                f"step metrics (the overshoot and the 2 % settling band are "
+                                f"relative to it); give a larger slew angle")])
         with _section(src, "reference", _REFERENCE_KEYS):
             ref = self._reference()
             tr = ref.trajectory(plant, np.ones(3), dt)
