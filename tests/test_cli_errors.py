@@ -212,3 +212,14 @@ def test_single_axis_commands_say_a_three_axis_name_is_one(args, tmp_path):
     text = _error_text(res)
     assert "a shipped three-axis scenario; this command takes single-axis scenarios" in text
     assert "no such shipped scenario" not in text
+
+
+def test_bracketed_words_and_units_are_shown():
+    # found by a red-team pass: Rich read "[plant]", "[s]", "[rad/s]" as style tags and
+    # dropped them from the help and from the tables' column headers
+    res = runner.invoke(app, ["simulate", "--help"])
+    assert "[command] or [metrics] table" in " ".join(res.output.split())
+    res = runner.invoke(app, ["shaper", "zv:3:0.01"])
+    assert res.exit_code == 0 and "t [s]" in res.output and "V [%]" in res.output
+    res = runner.invoke(app, ["model"])
+    assert res.exit_code == 0 and "[rad/s]" in res.output

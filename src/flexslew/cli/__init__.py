@@ -77,6 +77,8 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    # help text is text: Rich markup would eat "[plant]", "[rad/s]" (read as style tags)
+    rich_markup_mode=None,
 )
 
 #: Command modules; each defines ``register(app)``.

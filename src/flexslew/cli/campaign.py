@@ -27,6 +27,7 @@ class _DefaultRunGroup(TyperGroup):
 
 
 campaign_app = typer.Typer(cls=_DefaultRunGroup, no_args_is_help=True, add_completion=False,
+                           rich_markup_mode=None,
                            help="Monte Carlo campaigns over dispersed parameters.\n\n"
                                 "flexslew campaign vsofc-sc-is --samples 1000\n\n"
                                 "flexslew campaign pid-awc-is --compare vsofc-sc-is "
@@ -64,7 +65,7 @@ def _no_collection_at_exit() -> None:
 def run(
     scenario: str = typer.Argument(..., help="Shipped scenario name or path to a .toml file."),
     samples: str = typer.Option(None, "--samples", "-n",
-                                help="Number of samples (default: the \\[campaign] table's, else "
+                                help="Number of samples (default: the [campaign] table's, else "
                                      "1000)."),
     seed: str = typer.Option(None, "--seed", help="Campaign seed (default: the table's, "
                                                          "else 0)."),
@@ -95,7 +96,7 @@ def run(
                                       help="Three-axis files only: a requirement, e.g. "
                                            "'final_pointing_error_rad <= 2e-3' (repeatable)."),
 ):
-    """Run a Monte Carlo campaign of SCENARIO over its \\[campaign] dispersions (default: the
+    """Run a Monte Carlo campaign of SCENARIO over its [campaign] dispersions (default: the
     paper's bound, Eq. 47: omega_i^2 uniform in [0.6, 1.4] omega_im^2 for modes 1, 2).
 
     Writes DIR/campaign.json, DIR/results/chunk-*.parquet, DIR/results.parquet,

@@ -54,13 +54,14 @@ def model(
         typer.echo(dumps(data))
         return
     from rich.console import Console
+    from rich.markup import escape   # units in brackets are text, not style tags
     from rich.table import Table
 
     t = Table(title=f"{title}: J = {sc.J:.4f} kg m², "
                     f"b̂ = {sc.nominal_input_gain():.5f} 1/(kg m²)")
     for col in ("mode", "ω constrained [rad/s]", "ω unconstrained [rad/s]", "ζ",
                 "coupling δ [√kg m]", "participation δ²/J"):
-        t.add_column(col, justify="right")
+        t.add_column(escape(col), justify="right")
     part = sc.participation()
     for i in range(sc.n_modes):
         t.add_row(str(i + 1), f"{sc.frequencies[i]:.4f}", f"{wu[i]:.4f}",

@@ -6,7 +6,8 @@ from __future__ import annotations
 import typer
 
 scenarios_app = typer.Typer(help="List the shipped scenarios, or print one to copy and edit.",
-                            invoke_without_command=True, no_args_is_help=False)
+                            invoke_without_command=True, no_args_is_help=False,
+                            rich_markup_mode=None)
 
 #: The ``kind`` column of the listing.
 SINGLE, THREE = "single-axis", "three-axis"

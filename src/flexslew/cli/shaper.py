@@ -140,24 +140,28 @@ def shaper(
         return
 
     from rich.console import Console
+    from rich.markup import escape   # units in brackets are text, not style tags
     from rich.table import Table
 
     con = Console()
     if not con.is_terminal:
         con = Console(width=120)
+    def sec(x):         # fixed point for a shaper's seconds; a 1e300 s one in e-notation
+        return f"{x:.6f}" if abs(x) < 1e6 else f"{x:.6g}"
+
     con.print(f"shaper {' * '.join(keys)}: {sh.n_impulses} impulses, "
-              f"duration {sh.duration:.6f} s")
+              f"duration {sec(sh.duration)} s")
     t = Table(title="Impulses")
     for col in ("k", "t [s]", "A"):
-        t.add_column(col, justify="right")
+        t.add_column(escape(col), justify="right")
     for i, (ti, ai) in enumerate(zip(sh.times, sh.amplitudes)):
-        t.add_row(str(i), f"{ti:.6f}", f"{ai:.6f}")
+        t.add_row(str(i), sec(ti), f"{ai:.6f}")
     con.print(t)
 
     r = Table(title=f"Residual vibration V (vtol = {100 * vtol:g} %)")
     for col in ("mode", "ω [rad/s]", "ζ", "V [%]", "band V ≤ vtol [rad/s]", "width/ω [%]",
                 "note"):
-        r.add_column(col, justify="right")
+        r.add_column(escape(col), justify="right")
     for key, f in zip(keys, factors):
         for om, ze in f.modes:
             lo, hi = bands[key]
@@ -178,13 +182,13 @@ def shaper(
         gt = Table(title=f"On the grid dt = {dt:g} s: {len(grid['times'])} impulses, duration "
                          f"{grid['duration']:.6f} s")
         for col in ("sample", "t [s]", "A"):
-            gt.add_column(col, justify="right")
+            gt.add_column(escape(col), justify="right")
         for k, ti, ai in zip(grid["indices"], grid["times"], grid["amplitudes"]):
             gt.add_row(str(int(k)), f"{ti:.6f}", f"{ai:.6f}")
         con.print(gt)
         rt = Table(title="Residual at the design modes on the grid")
         for col in ("mode", "on_grid V [%]", "naive rounding V [%]"):
-            rt.add_column(col, justify="right")
+            rt.add_column(escape(col), justify="right")
         for k in grid["residual"]:         # factors with a mode ("none" has none)
             rt.add_row(k, f"{100 * grid['residual'][k]:.3g}",
                        f"{100 * grid['rounding_residual'][k]:.3g}")
