@@ -75,6 +75,10 @@ class OutputDir:
 
     def __init__(self, path, *, create: bool = True, what: str = "--out"):
         self.what = what
+        if not str(path).strip():
+            # Path("") is "." : an empty --out would write into the working directory
+            raise OutputError(f"{what} = {str(path)!r}: empty; give a directory name (\".\" "
+                              f"for the working directory)")
         p = Path(os.path.expanduser(str(path)))
         self.path = p
         try:
