@@ -781,7 +781,7 @@ def simulate_batch(plant: FlexibleSpacecraft, controller, samples: Sequence[Samp
     ``metric_params``: their parameters (a mapping or a ``MetricSpec``, e.g.
     ``{"tolerance_deg": 0.01}``; ``end_time_s`` and ``hold_deg`` default to the manoeuvre's,
     ``residual_after_s`` to ``residual_after``). A parameter no registered metric declares is
-    refused (a typo); one the asked metrics do not take is ignored.
+    refused (a typo); one the asked metrics do not take is ignored, its value still checked.
     """
     from .metrics import MetricSpec, check_parameter, get_metric, parameter_names
 
