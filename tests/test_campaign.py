@@ -529,3 +529,17 @@ def test_the_files_campaign_values_are_checked_when_options_override_them(key, v
     table = {"dispersions": DISP, "requirements": REQS, key: value}
     with pytest.raises(CampaignError, match=match):
         Campaign.from_table(cases(), table, samples=4, chunk_size=2, seed=1)
+
+
+def test_a_dispersed_d_b_amplitude_with_an_aliased_sinusoid_is_refused_before_the_run(tmp_path):
+    # found by a review: with amplitude 0 in the file, the scenario no longer refuses D_B's
+    # frequency; a campaign drawing the amplitude must then refuse it before any work
+    from flexslew import Uncertainty
+    run = RunSpec(controller=PIDAntiWindup(), plant=FlexibleSpacecraft.paper(1), duration=2.0,
+                  dt=0.01, uncertainty=Uncertainty(input_gain_frequency=400.0))
+    disp = {"input_gain_amplitude": {"dist": "uniform", "low": 0.1, "high": 0.3}}
+    camp = Campaign.from_table((("c", run),), {"dispersions": disp, "requirements": REQS},
+                               samples=2, chunk_size=2, seed=1)
+    with pytest.raises(CampaignError, match=r"sample 0 .*D_B's sinusoid .* 400 rad/s is above "
+                                            r"the Nyquist limit"):
+        camp.validate()

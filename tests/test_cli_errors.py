@@ -210,7 +210,7 @@ def test_single_axis_commands_say_a_three_axis_name_is_one(args, tmp_path):
     res = runner.invoke(app, args)
     assert res.exit_code == 2
     text = _error_text(res)
-    assert "a shipped three-axis scenario; this command takes single-axis scenarios" in text
+    assert "a shipped three-axis scenario; this takes single-axis scenarios" in text
     assert "no such shipped scenario" not in text
 
 
@@ -223,3 +223,17 @@ def test_bracketed_words_and_units_are_shown():
     assert res.exit_code == 0 and "t [s]" in res.output and "V [%]" in res.output
     res = runner.invoke(app, ["model"])
     assert res.exit_code == 0 and "[rad/s]" in res.output
+
+
+def test_a_three_axis_file_given_to_a_single_axis_loader_is_named_as_one(tmp_path):
+    # found by a review: a three-axis file gave about eight "unknown key" lines
+    from flexslew import ScenarioError
+    from flexslew.scenario import load_scenario
+    p = tmp_path / "s3.toml"
+    p.write_text('kind = "three-axis"\n[plant]\nJ = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], '
+                 '[0.0, 0.0, 1.0]]\n', encoding="utf-8")
+    with pytest.raises(ScenarioError, match=r'a three-axis scenario \(kind = "three-axis"\); '
+                                            r'this takes single-axis scenarios'):
+        load_scenario(p)
+    res = runner.invoke(app, ["analyse", str(p)])
+    assert res.exit_code == 2 and "unknown" not in _error_text(res)

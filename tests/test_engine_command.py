@@ -158,6 +158,24 @@ def test_a_command_ending_at_zero_is_measured_against_zero_by_a_single_run_too(c
     assert math.isnan(r.metrics()["overshoot_pct"])
 
 
+def test_a_profile_back_to_zero_up_to_rounding_holds_at_zero():
+    # found by a review: a +-5 deg sine profile ends at -2.1e-17 rad; simulate then raised
+    # "target = -2.1e-17 rad: below 1e-09 rad" after the run, and the batch reported an
+    # overshoot of 7.9e16 % (relative to the rounding); both now hold at 0 (Command.hold)
+    from flexslew.command import MIN_TARGET, Profile
+
+    t = np.linspace(0.0, 20.0, 201)
+    cmd = Profile(t, math.radians(5.0) * np.sin(2 * np.pi * t / 20.0))
+    assert 0.0 < abs(cmd.final) < MIN_TARGET and cmd.hold == 0.0
+    kw = dict(duration=30.0, dt=DT, command=cmd, command_mode="direct", actuator=ACT)
+    r = simulate(PLANT, PID, **kw)
+    b = simulate_batch(PLANT, PID, [Sample(actuator=ACT)], **{k: v for k, v in kw.items()
+                                                              if k != "actuator"})
+    assert r.hold == 0.0
+    np.testing.assert_equal(r.metrics(), b.row(0))
+    assert math.isnan(b.row(0)["overshoot_pct"])
+
+
 def test_metrics_of_another_command_measure_against_its_hold():
     # truth: the definitions, from the recorded angle: |theta_N - hold| and the overshoot past
     # the given command's final angle, not the run's

@@ -284,6 +284,7 @@ RED_TEAM = [
     ("deep-nesting", 'x = ' + '[' * 5000 + ']' * 5000 + '\n' + VS, r"line 1, key x =.*nested too deeply"),
     ("target-huge", VS + '[reference]\ntarget_deg = 1e308\n', r"reference\.target_deg = 1e\+308"),
     ("target-tiny", VS + '[reference]\ntarget_deg = 1e-300\n', r"reference\.target_deg = 1e-300: below 5\.73e-08 deg"),
+    ("command-angle-tiny", VS + '[command]\ntype = "versine"\nangle_deg = 1e-9\nduration_s = 2.0\n', r"command\.angle_deg = 1e-09: below 5\.73e-08 deg"),
     ("D_B-above-nyquist", VS + '[uncertainty]\ninput_gain_amplitude = 0.1\ninput_gain_frequency_rad_s = 1e300\n', r"uncertainty\.input_gain_frequency_rad_s = 1e\+300: .*Nyquist.*smaller dt_s"),
     ("sinusoid-above-nyquist", VS + '[disturbance]\nkind = "sinusoid"\nfrequency_rad_s = 4000.0\n', r"disturbance\.frequency_rad_s = 4000\.0: .*Nyquist"),
     ("vtol-tiny", VS + '[shaper]\nmodes = ["ei:3:0.004"]\nvtol = 1e-320\n', r"shaper\.vtol = 1e-320"),

@@ -186,7 +186,7 @@ def control_characters(data, path: str = "") -> list:
                                f"U+{ord(m.group()):04X} at position {m.start()}; remove it (a "
                                f"scenario's text is printed to the terminal, where control "
                                f"characters can rewrite what it shows)"))
-        elif isinstance(v, (dict, list)):
+        elif isinstance(v, (dict, list, tuple)):
             out += control_characters(v, p)
     return out
 

@@ -29,6 +29,11 @@ import numpy as np
 
 from ._validate import as_float, as_int
 from .errors import ScenarioError, SimulationError
+
+#: the smallest slew angle, rad (1 nrad, 0.2 milliarcseconds: below any attitude step). The
+#: step metrics divide by the slew: a 1e-300 rad one reported an overshoot of 7.7e300 %; a
+#: ReferenceModel refuses a smaller target, and a command ending closer to 0 holds at 0
+MIN_TARGET = 1e-9
 from .shaping import Shaper
 from .shaping._core import TIME_TOL
 
@@ -78,9 +83,11 @@ class Command(ABC):
     @property
     def hold(self) -> float:
         """The angle (rad) the step metrics (final error, overshoot, settling) measure
-        against: :attr:`final`, or 0 for a command that never ends (a scan)."""
+        against: :attr:`final`, or 0 for a command that never ends (a scan) or ends within
+        ``MIN_TARGET`` of 0 (a profile back to 0 ends at -2e-17 after rounding: no slew to
+        measure a step against)."""
         f = self.final
-        return 0.0 if f is None else float(f)
+        return 0.0 if f is None or abs(f) < MIN_TARGET else float(f)
 
     @property
     def breakpoints(self) -> tuple[float, ...]:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._validate import as_bool, as_float, as_int, as_vector
+from .command import MIN_TARGET
 from .errors import SimulationError
 from .model import FlexibleSpacecraft
 
@@ -21,11 +22,6 @@ from .model import FlexibleSpacecraft
 #: Largest per-sample drift from rest on the target (relative to the slew) that the sampled
 #: reference may show; see :meth:`ReferenceModel.trajectory`.
 REST_TOL = 1e-6
-
-
-#: the smallest slew angle, rad (1 nrad, 0.2 milliarcseconds: below any attitude step; the
-#: step metrics divide by it, and a 1e-300 rad slew reported an overshoot of 7.7e300 %)
-MIN_TARGET = 1e-9
 
 
 @dataclass(frozen=True)

@@ -753,6 +753,11 @@ class Scenario(_Section):
         if not isinstance(data, dict):
             raise ScenarioError(f"{source}: a scenario must be a TOML table, got "
                                 f"{type(data).__name__}")
+        if data.get("kind") == "three-axis":
+            raise ScenarioError(f"{source}: a three-axis scenario (kind = \"three-axis\"); this "
+                                f"takes single-axis scenarios: load it with "
+                                f"flexslew.three_axis.scenario.load, or run it with flexslew "
+                                f"simulate or flexslew campaign")
         problems = control_characters(data) or _unknown_keys(data) or _big_ints(data)
         derived = frozenset()
         if not problems:
@@ -934,7 +939,9 @@ class Scenario(_Section):
                                 f"inside the run: choose at most duration_s")])
         t = self.reference.target_deg
         if t != 0.0 and abs(math.radians(t)) < MIN_TARGET:
-            raise _error(src, [("reference.target_deg", f"= {t!r}: below "
+            key = ("command.angle_deg" if ("reference", "target_deg") in self._derived
+                   else "reference.target_deg")           # the key the user wrote
+            raise _error(src, [(key, f"= {t!r}: below "
                                 f"{math.degrees(MIN_TARGET):.3g} deg, too small a slew for its "
                                 f"step metrics (the overshoot and the 2 % settling band are "
                                 f"relative to it); give a larger slew angle")])
@@ -1521,9 +1528,9 @@ def scenario_path(name: str):
         from .three_axis.scenario import scenario3_names
         if name in scenario3_names():
             raise ScenarioError(f"scenario {_short(name)}: a shipped three-axis scenario; this "
-                                f"command takes single-axis scenarios (shipped: "
-                                f"{', '.join(names)}); flexslew simulate and flexslew "
-                                f"campaign run three-axis ones")
+                                f"takes single-axis scenarios (shipped: {', '.join(names)}): "
+                                f"load it with flexslew.three_axis.scenario.load, or run it "
+                                f"with flexslew simulate or flexslew campaign")
         near = difflib.get_close_matches(name, names, n=1)
         hint = f"did you mean {near[0]!r}? " if near else ""
         raise ScenarioError(f"scenario {_short(name)}: no such shipped scenario and no such file; "

@@ -205,9 +205,9 @@ class Campaign:
     chunk_size: int = DEFAULT_CHUNK_SIZE
 
     def __post_init__(self):
+        object.__setattr__(self, "cases", _check_cases(self.cases))
         if not self.cases:
             raise CampaignError("campaign: no case; give a scenario")
-        object.__setattr__(self, "cases", _check_cases(self.cases))
         names = [n for n, _ in self.cases]
         if len(set(names)) != len(names):
             raise CampaignError(f"campaign cases {names}: a case appears twice")

@@ -490,6 +490,11 @@ def check_draws(dispersion: Dispersion, values: np.ndarray, indices, run, *,
             apply_values(names, values[k], run, 0, e=e)
         except FlexslewError as exc:
             fail(k, str(exc))
+        wdb = run.uncertainty.input_gain_frequency
+        if e["input_gain_amplitude"] and wdb * dt >= np.pi:     # the engine would refuse it
+            fail(k, f"D_B's sinusoid (amplitude {e['input_gain_amplitude']:.4g}) at {wdb:.4g} "
+                    f"rad/s is above the Nyquist limit pi/dt = {np.pi / dt:.4g} rad/s of "
+                    f"dt = {dt} s")
     omega = W * nominal[0]
     zeta = Z * nominal[1]
     delta = C * nominal[2]

@@ -523,9 +523,10 @@ class _Progress:
 
     def stage(self, description, total, done=0):
         if self.p is not None:
+            from rich.markup import escape   # "campaign [threads]" is text, not a style tag
             if self.task is not None:
                 self.p.stop_task(self.task)
-            self.task = self.p.add_task(description, total=total, completed=done)
+            self.task = self.p.add_task(escape(description), total=total, completed=done)
 
     def advance(self, n):
         if self.p is not None and self.task is not None:

@@ -57,8 +57,8 @@ def model(
     from rich.markup import escape   # units in brackets are text, not style tags
     from rich.table import Table
 
-    t = Table(title=f"{title}: J = {sc.J:.4f} kg m², "
-                    f"b̂ = {sc.nominal_input_gain():.5f} 1/(kg m²)")
+    t = Table(title=escape(f"{title}: J = {sc.J:.4f} kg m², "
+                           f"b̂ = {sc.nominal_input_gain():.5f} 1/(kg m²)"))
     for col in ("mode", "ω constrained [rad/s]", "ω unconstrained [rad/s]", "ζ",
                 "coupling δ [√kg m]", "participation δ²/J"):
         t.add_column(escape(col), justify="right")

@@ -48,5 +48,6 @@ def report(
         if msg not in said and msg not in seen:
             seen.add(msg)
             typer.secho(f"warning: {msg}", err=True, fg="yellow")
-    Console().print(f"{len(rep.runs)} runs in {rep.seconds:.1f} s\nreport: "
-                    f"{Path(out) / 'report.html'}")
+    from rich.markup import escape      # the --out path is text, not markup
+    Console().print(escape(f"{len(rep.runs)} runs in {rep.seconds:.1f} s\nreport: "
+                           f"{Path(out) / 'report.html'}"))

@@ -49,6 +49,8 @@ def reproduce(
         rep = run(out, progress=step)
     held = sum(1 for _, v in rep.verdicts if v.holds is True)
     failed = sum(1 for _, v in rep.verdicts if v.holds is False)
-    Console().print(f"{len(rep.runs)} runs in {rep.seconds:.1f} s: {held} of {len(CLAIMS)} "
-                    f"claims hold, {failed} do not, {len(CLAIMS) - held - failed} not checked.\n"
-                    f"report: {out / 'report.html'}")
+    from rich.markup import escape      # the --out path is text, not markup
+    Console().print(escape(f"{len(rep.runs)} runs in {rep.seconds:.1f} s: {held} of "
+                           f"{len(CLAIMS)} claims hold, {failed} do not, "
+                           f"{len(CLAIMS) - held - failed} not checked.\n"
+                           f"report: {out / 'report.html'}"))

@@ -505,7 +505,7 @@ class ExplorerSession:
             # same frame as the plots), and last the run record (what scripts wait for): the
             # page holds everything of the run once the record arrives
             self.current, self.current_seq = out, seq
-            target = float(out.scenario.reference.target_deg)
+            target = math.degrees(out.result.hold)      # what the step metrics measure against
             if self.target_span.location != target:
                 self.target_span.location = target
             w_true = np.asarray(out.result.true_plant.frequencies, dtype=float)
