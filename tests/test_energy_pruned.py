@@ -39,7 +39,9 @@ LAWS = {"vsofc_tanh_sc": VSOFC(**VS, switching="tanh", compensator=True, H=0.1, 
 
 def _weights(R, r0):
     n = R.shape[0]
-    return [K._energy_weight.py_func(R, r0, i, 0) for i in range(r0, n)]
+    c, w = np.empty(n), np.empty(n)
+    K._energy_weights.py_func(R, r0, 0, c, w)
+    return list(w[r0:])
 
 
 def _bound(D, xi, r0):
@@ -226,8 +228,10 @@ def test_the_skip_is_taken_in_a_real_run():
     X, E = r["out_xi"], r["outs"][6]
     R, r0 = K.energy_factor(r["Q"])
     m, n, B = X.shape
-    w = np.array([[K._energy_weight.py_func(R, r0, i, g) for g in range(B)]
-                  for i in range(r0, n)])
+    c, w = np.empty(n), np.empty((n, B))
+    for g in range(B):
+        K._energy_weights.py_func(R, r0, g, c, w[:, g])
+    w = w[r0:]
     bnd = ((w[None, :, :] * X[:, r0:, :]) ** 2).sum(axis=1)
     peak = np.zeros(B)
     skipped = 0

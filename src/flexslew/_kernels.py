@@ -1278,7 +1278,7 @@ UB = np.uint64(BLOCK)
 def _block_rows(n, r0):
     """Row offsets of a block: state xi (n, from row 0), Phi (2n: the nb 2x2 blocks row-major),
     Gam, Cth, Crt (n each), R's rows r0..n-1 from the diagonal on, the energy bound's
-    weights ``w_r0 .. w_n-1`` (:func:`_energy_weight`), then one row per sample
+    weights ``w_r0 .. w_n-1`` (:func:`_energy_weights`), then one row per sample
     scalar (the law's states, the torque held, limits, D_B, status, this step's inputs and the
     law's intermediate values), then the nine metric accumulators (from row ``A0``), the
     two saturation thresholds, this step's ``theta``, ``theta'`` (from the last plant step,
@@ -1306,29 +1306,35 @@ ENERGY_FLOOR = 1e-290
 
 
 @njit(inline="always")
-def _energy_weight(R, r0, i, g):
-    """``w_i = sqrt(D_i)``, ``D_i = sum_j (|R|^T |R|)_ij = sum_r |R_ri| sum_j |R_rj|`` of run
-    ``g`` (rows ``r >= r0``, upper triangular): the weights of :func:`_energy_needed`'s
-    bound. A term ``|R_ri| sum_j |R_rj|`` that is not zero but below ``ENERGY_FLOOR`` (it
-    would lose digits to underflow; no plant's energy form has such an entry) makes ``w_i``
-    inf: that run's energy is then always computed."""
-    d = 0.0
-    for r in range(r0, i + 1):
-        c = 0.0
-        for j in range(r, R.shape[1]):
-            c += abs(R[r, j, g])
-        a = abs(R[r, i, g])
-        if a != 0.0 and a * c < ENERGY_FLOOR:
-            return math.inf
-        d += a * c
-    return math.sqrt(d)
+def _energy_weights(R, r0, g, c, w):
+    """``w[i] = sqrt(D_i)``, ``D_i = sum_j (|R|^T |R|)_ij = sum_r |R_ri| c_r`` with the row
+    sums ``c_r = sum_j |R_rj|`` (into ``c``), for ``r0 <= i < n`` of run ``g`` (rows ``r >=
+    r0``, upper triangular): the weights of :func:`_energy_needed`'s bound. A term ``|R_ri|
+    c_r`` that is not zero but below ``ENERGY_FLOOR`` (it would lose digits to underflow; no
+    plant's energy form has such an entry) makes ``w[i]`` inf: that run's energy is then
+    always computed."""
+    n = R.shape[0]
+    for r in range(r0, n):
+        s = 0.0
+        for j in range(r, n):
+            s += abs(R[r, j, g])
+        c[r] = s
+    for i in range(r0, n):
+        d = 0.0
+        for r in range(r0, i + 1):
+            a = abs(R[r, i, g])
+            if a != 0.0 and a * c[r] < ENERGY_FLOOR:
+                d = math.inf
+                break
+            d += a * c[r]
+        w[i] = math.sqrt(d)
 
 
 @njit(inline="always")
 def _energy_needed(bnd, peakE, resE, k, i0):
     """Whether sample ``k``'s energy can move the peak-energy metrics (``peakE`` before the
     residual window, ``resE`` in it, NaN until its first sample): 0 when ``bnd = sum_i (w_i
-    xi_i)^2`` (:func:`_energy_weight`) bounds it strictly below them, else 1.
+    xi_i)^2`` (:func:`_energy_weights`) bounds it strictly below them, else 1.
 
     The bound holds for the computed ``E = fl(|R xi|^2)``: ``|fl(y_r)| <= (1 + u)^n sum_j
     |R_rj| |xi_j|``, so ``fl(E) <= (1 + u)^(3n) |xi|^T (|R|^T |R|) |xi|``, and ``2 |xi_i
@@ -1364,6 +1370,8 @@ def _loop_block(ctype, n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp
     nblk = (B + BLOCK - 1) // BLOCK
     # pack: lanes past B (the last block's padding) stay zero and are never written out
     W = np.zeros(nblk * ROWS * BLOCK)
+    csum = np.empty(n)                  # _energy_weights' row sums and weights, per sample
+    wsum = np.empty(n)
     for g in range(B):
         o = np.uint64((g // BLOCK) * ROWS * BLOCK)
         s = np.uint64(g % BLOCK)
@@ -1380,8 +1388,9 @@ def _loop_block(ctype, n, r0, swc, comp, fused, steps, dt, plant, R, xi, ref, cp
             for j in range(r, n):
                 W[(o + np.uint64(q) * UB + s)] = R[r, j, g]
                 q += 1
+        _energy_weights(R, r0, g, csum, wsum)
         for j in range(r0, n):
-            W[(o + np.uint64(DG + j - r0) * UB + s)] = _energy_weight(R, r0, j, g)
+            W[(o + np.uint64(DG + j - r0) * UB + s)] = wsum[j]
         W[(o + np.uint64(C0) * UB + s)] = c0_init
         W[(o + np.uint64(C1) * UB + s)] = c1_init
         W[(o + np.uint64(UMIN) * UB + s)] = umin[g]

@@ -29,13 +29,13 @@ import numpy as np
 
 from ._validate import as_float, as_int
 from .errors import ScenarioError, SimulationError
+from .shaping import Shaper
+from .shaping._core import TIME_TOL
 
 #: the smallest slew angle, rad (1 nrad, 0.2 milliarcseconds: below any attitude step). The
 #: step metrics divide by the slew: a 1e-300 rad one reported an overshoot of 7.7e300 %; a
 #: ReferenceModel refuses a smaller target, and a command ending closer to 0 holds at 0
 MIN_TARGET = 1e-9
-from .shaping import Shaper
-from .shaping._core import TIME_TOL
 
 __all__ = [
     "Command", "Step", "Profile", "SCurve", "Versine", "Cycloidal", "BangBang",
