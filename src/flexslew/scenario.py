@@ -754,10 +754,8 @@ class Scenario(_Section):
             raise ScenarioError(f"{source}: a scenario must be a TOML table, got "
                                 f"{type(data).__name__}")
         if data.get("kind") == "three-axis":
-            raise ScenarioError(f"{source}: a three-axis scenario (kind = \"three-axis\"); this "
-                                f"takes single-axis scenarios: load it with "
-                                f"flexslew.three_axis.scenario.load, or run it with flexslew "
-                                f"simulate or flexslew campaign")
+            raise ScenarioError(f"{source}: a three-axis scenario (kind = \"three-axis\"); "
+                                f"{_SINGLE_AXIS_ONLY}")
         problems = control_characters(data) or _unknown_keys(data) or _big_ints(data)
         derived = frozenset()
         if not problems:
@@ -1521,16 +1519,20 @@ def scenario_names() -> list[str]:
     return [n for n in PAPER_CASES if n in names] + [n for n in names if n not in PAPER_CASES]
 
 
+#: what the single-axis loader says of a three-axis scenario
+_SINGLE_AXIS_ONLY = ("this takes single-axis scenarios: load it with "
+                     "flexslew.three_axis.scenario.load, or run it with flexslew simulate or "
+                     "flexslew campaign")
+
+
 def scenario_path(name: str):
     """The shipped file of ``name`` (a ``Traversable``), or ``ScenarioError`` with suggestions."""
     names = scenario_names()
     if name not in names:
         from .three_axis.scenario import scenario3_names
         if name in scenario3_names():
-            raise ScenarioError(f"scenario {_short(name)}: a shipped three-axis scenario; this "
-                                f"takes single-axis scenarios (shipped: {', '.join(names)}): "
-                                f"load it with flexslew.three_axis.scenario.load, or run it "
-                                f"with flexslew simulate or flexslew campaign")
+            raise ScenarioError(f"scenario {_short(name)}: a shipped three-axis scenario; "
+                                f"{_SINGLE_AXIS_ONLY} (single-axis: {', '.join(names)})")
         near = difflib.get_close_matches(name, names, n=1)
         hint = f"did you mean {near[0]!r}? " if near else ""
         raise ScenarioError(f"scenario {_short(name)}: no such shipped scenario and no such file; "

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import _not_numbers, _short, as_bool, as_int, as_vector
+from .._validate import _not_numbers, _short, as_bool, as_float, as_int, as_vector
 from ..engine import steps_for
 from ..errors import DivergenceError, SimulationError
 from .controllers import PID3, VSOFC3
@@ -211,12 +211,8 @@ class Result3:
         threads overlap here too) with the formulas of :meth:`pointing_error` and
         :meth:`vibration_energy`; tests compare the two.
         """
-        from .._validate import as_float
         from ._kernels3 import metrics3
-        tolerance = as_float("tolerance", tolerance, error=SimulationError, positive=True,
-                             hint="the pointing tolerance in rad")
-        residual_after = as_float("residual_after", residual_after, error=SimulationError,
-                                  nonnegative=True, hint="the start of the residual window, s")
+        tolerance, residual_after = _metric_args(tolerance, residual_after)
         out = np.empty(len(METRIC_KEYS3))
         i0 = int(math.ceil(residual_after / self.dt - 1e-9))
         c = np.ascontiguousarray
@@ -230,6 +226,15 @@ class Result3:
         """The target attitude: the slew's final quaternion (without a slew, the initial
         attitude, which the run holds)."""
         return self.slew.final if self.slew is not None else self.q[0].copy()
+
+
+def _metric_args(tolerance, residual_after) -> tuple:
+    """``(tolerance, residual_after)`` of :meth:`Result3.metrics` checked (a batch checks them
+    once for every run)."""
+    return (as_float("tolerance", tolerance, error=SimulationError, positive=True,
+                     hint="the pointing tolerance in rad"),
+            as_float("residual_after", residual_after, error=SimulationError, nonnegative=True,
+                     hint="the start of the residual window, s"))
 
 
 def _torque_check(slew, nominal, actuator):
@@ -467,7 +472,6 @@ def simulate3_batch(plants, controller, slew, *, actuators=None, workers: int | 
 
     import inspect
 
-    from .._validate import as_float
     from ..errors import FlexslewError
     # what is wrong for every run is refused here, not reported once per row
     if isinstance(plants, (str, bytes, FlexibleSpacecraft3)) or not hasattr(plants, "__iter__"):
@@ -484,10 +488,7 @@ def simulate3_batch(plants, controller, slew, *, actuators=None, workers: int | 
         if name not in known:
             raise SimulationError(f"{name!r}: not an option of simulate3 (options: "
                                   f"{', '.join(sorted(known))})")
-    tolerance = as_float("tolerance", tolerance, error=SimulationError, positive=True,
-                         hint="the pointing tolerance in rad")
-    residual_after = as_float("residual_after", residual_after, error=SimulationError,
-                              nonnegative=True, hint="the start of the residual window, s")
+    tolerance, residual_after = _metric_args(tolerance, residual_after)
     if actuators is None:
         actuators = [options.pop("actuator", None)] * len(plants)
     elif "actuator" in options:
